@@ -1,0 +1,3 @@
+from hhv.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""Run the analyses on every property of every spec file under some paths.
+
+Each property kind is dispatched to the analysis registered for it in
+:data:`ANALYSES`. A kind with no analysis yet gets ``unknown`` with the reason
+"not supported yet", never ``proved``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+from hhv.check.verdict import Report, Result, Verdict
+from hhv.errors import SpecError, UsageError
+from hhv.lang.loader import load
+from hhv.model.property import Property, PropertyKind
+from hhv.model.system import Model
+
+#: An analysis takes the loaded model and one of its properties and returns a result.
+Analysis = Callable[[Model, Property], Result]
+
+#: The analysis for each property kind. Kinds missing here are reported as unknown.
+ANALYSES: dict[PropertyKind, Analysis] = {}
+
+_WHAT_IS_NEEDED = {
+    PropertyKind.ALWAYS: "a safety property over states needs reachability analysis",
+    PropertyKind.NEVER: "a safety property over states needs reachability analysis",
+    PropertyKind.EVENTUALLY: "bounded reachability needs reachability analysis",
+}
+
+
+def collect_spec_files(paths: list[str]) -> list[Path]:
+    """Every ``.hhv`` file given, or found under the given folders, sorted per folder."""
+    found: list[Path] = []
+    for given in paths:
+        path = Path(given)
+        if path.is_dir():
+            found.extend(sorted(p for p in path.rglob("*.hhv") if p.is_file()))
+        elif path.is_file():
+            if path.suffix != ".hhv":
+                raise UsageError(f"{path}: not a spec file (expected the suffix .hhv)")
+            found.append(path)
+        else:
+            raise UsageError(f"{path}: no such file or folder")
+    unique: dict[Path, None] = {}
+    for path in found:
+        unique.setdefault(path, None)
+    return list(unique)
+
+
+def check_file(path: Path, import_root: Path | None = None) -> list[Result]:
+    """Load one spec file and check each property it declares."""
+    start = time.perf_counter()
+    try:
+        model = load(path, import_root=import_root)
+    except SpecError as error:
+        first = error.diagnostics[0]
+        count = len(error.diagnostics)
+        message = f"{first.span.path}:{first.span.line}:{first.span.column}: {first.message}"
+        if count > 1:
+            message += f" (and {count - 1} more)"
+        diagnostics = tuple({
+            "code": d.code.value, "path": str(d.span.path), "line": d.span.line,
+            "column": d.span.column, "message": d.message,
+        } for d in error.diagnostics)
+        return [Result(str(path), None, None, Verdict.ERROR, "elaboration",
+                       time.perf_counter() - start, message, diagnostics=diagnostics)]
+    results = []
+    for prop in model.own_properties():
+        analysis = ANALYSES.get(prop.kind)
+        if analysis is None:
+            results.append(Result(
+                str(path), prop.system, prop.name, Verdict.UNKNOWN, "none", 0.0,
+                f"not supported yet: {_WHAT_IS_NEEDED[prop.kind]}, which this version of hhv "
+                "does not have"))
+        else:
+            results.append(analysis(model, prop))
+    return results
+
+
+def check_paths(paths: list[str], import_root: Path | None = None) -> Report:
+    """Check every spec file under ``paths``; raises UsageError on a missing path."""
+    report = Report()
+    for path in collect_spec_files(paths):
+        report.files.append(str(path))
+        report.results.extend(check_file(path, import_root))
+    return report

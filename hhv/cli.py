@@ -1,0 +1,125 @@
+"""The ``hhv`` command: parse arguments, call the library, render the result.
+
+No analysis happens here. Exit codes are those of docs/cli.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+from hhv import __version__
+from hhv.check import check_paths
+from hhv.check.verdict import EXIT_INTERNAL, EXIT_INVALID
+from hhv.errors import SpecError, UsageError, render
+from hhv.lang.loader import load
+from hhv.report import dumps, model_json, model_text, report_json, report_text
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors exit 2, as argparse does, with our format
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"hhv: error: {message}\n")
+        raise SystemExit(EXIT_INVALID)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hhv", description="Verify hierarchical hybrid control systems.")
+    parser.add_argument("--version", action="version", version=f"hhv {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="show a traceback on internal errors")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    show = commands.add_parser("show", help="print the typed model of a spec file")
+    show.add_argument("file")
+    show.add_argument("--format", choices=("text", "json"), default="text")
+    show.add_argument("-o", "--output", help="write to this file instead of standard output")
+    show.add_argument("--import-root", help="folder imports may not leave "
+                      "(default: the folder of FILE)")
+
+    check = commands.add_parser("check", help="check the properties of spec files")
+    check.add_argument("paths", nargs="+", metavar="PATH")
+    check.add_argument("--format", choices=("text", "json"), default="text")
+    check.add_argument("-o", "--output", help="write the report to this file")
+    check.add_argument("--import-root", help="folder imports may not leave "
+                       "(default: the folder of each file)")
+    check.add_argument("--allow-unknown", action="store_true",
+                       help="exit 0 rather than 3 when some verdicts are unknown")
+    return parser
+
+
+def _write(text: str, output: str | None) -> None:
+    """Write to standard output, or atomically to ``output`` (never half a file)."""
+    if output is None:
+        sys.stdout.write(text)
+        return
+    target = Path(output)
+    handle, temporary = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".",
+                                         prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _print_diagnostics(error: SpecError) -> None:
+    for diagnostic in error.diagnostics:
+        sys.stderr.write(render(diagnostic) + "\n")
+    count = len(error.diagnostics)
+    sys.stderr.write(f"{count} error{'s' if count != 1 else ''}\n")
+
+
+def _show(args) -> int:
+    model = load(args.file, import_root=args.import_root)
+    text = dumps(model_json(model)) if args.format == "json" else model_text(model)
+    _write(text, args.output)
+    return 0
+
+
+def _check(args) -> int:
+    root = Path(args.import_root) if args.import_root else None
+    report = check_paths(args.paths, import_root=root)
+    for result in report.results:
+        if result.diagnostics:
+            try:
+                load(result.file, import_root=root)
+            except SpecError as error:
+                _print_diagnostics(error)
+    text = dumps(report_json(report)) if args.format == "json" else report_text(report)
+    _write(text, args.output)
+    return report.exit_code(allow_unknown=args.allow_unknown)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "show":
+            return _show(args)
+        return _check(args)
+    except SpecError as error:
+        _print_diagnostics(error)
+        return EXIT_INVALID
+    except UsageError as error:
+        sys.stderr.write(f"hhv: error: {error}\n")
+        return EXIT_INVALID
+    except OSError as error:
+        sys.stderr.write(f"hhv: error: {error}\n")
+        return EXIT_INVALID
+    except Exception as error:  # noqa: BLE001 - the last line of defence
+        if args.debug:
+            traceback.print_exc()
+        sys.stderr.write(f"hhv: internal error: {type(error).__name__}: {error}\n"
+                         "please report this with the spec that caused it (--debug shows a "
+                         "traceback)\n")
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

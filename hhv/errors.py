@@ -1,0 +1,133 @@
+"""The one error hierarchy of hhv, and the diagnostics shown to users.
+
+Every error a user can cause by writing a spec is a :class:`Diagnostic` with
+a code ``HHVnnn``, a message and a source span. They are collected and raised
+together in a :class:`SpecError`, so that independent errors in one file are
+all reported. :func:`render` prints each one as::
+
+    path:line:col: error[HHV010]: unknown name 'Foo'
+       12 |     der(x) = Foo * x;
+          |              ^~~
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+
+from hhv.lang.ast import Span
+
+
+class Code(str, Enum):
+    """Diagnostic codes; docs/language.md lists them with an example each."""
+
+    SYNTAX = "HHV001"
+    BAD_CHARACTER = "HHV002"
+    TOO_LARGE = "HHV003"
+    TOO_DEEP = "HHV004"
+    FILE_NOT_FOUND = "HHV005"
+    IMPORT_CYCLE = "HHV006"
+    IMPORT_OUTSIDE_ROOT = "HHV007"
+    DATA_FILE = "HHV008"
+    UNKNOWN_NAME = "HHV010"
+    DUPLICATE_NAME = "HHV011"
+    DUPLICATE_MODE = "HHV012"
+    UNKNOWN_MODE = "HHV013"
+    DIMENSION_MISMATCH = "HHV014"
+    BAD_MATRIX_SHAPE = "HHV015"
+    NON_NUMERIC = "HHV016"
+    UNIT_MISMATCH = "HHV017"
+    UNKNOWN_UNIT = "HHV018"
+    OUTPUT_DRIVEN_TWICE = "HHV019"
+    FLOW_TWICE = "HHV020"
+    MISSING_FLOW = "HHV021"
+    MISSING_INITIAL_SET = "HHV022"
+    UNKNOWN_EVENT = "HHV023"
+    NOT_LINEAR = "HHV024"
+    SINGULAR_MATRIX = "HHV025"
+    BAD_SET = "HHV026"
+    WRONG_KIND = "HHV027"
+    UNKNOWN_COMPONENT = "HHV028"
+    CONNECTION_MISMATCH = "HHV029"
+    INPUT_DRIVEN_TWICE = "HHV030"
+    BAD_ARGUMENTS = "HHV031"
+    NO_INITIAL_MODE = "HHV032"
+    NON_FINITE = "HHV033"
+    MISSING_OUTPUT = "HHV034"
+    BAD_OPTION = "HHV035"
+    NOT_CONSTANT = "HHV036"
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One error in a spec: code, message, where, and an optional hint."""
+
+    code: Code
+    message: str
+    span: Span
+    hint: str | None = None
+
+    def sort_key(self) -> tuple:
+        return (str(self.span.path), self.span.line, self.span.column, self.code.value)
+
+
+class HHVError(Exception):
+    """Base class of every error hhv raises on purpose."""
+
+
+class SpecError(HHVError, ValueError):
+    """A spec (or a file it imports) is not valid; carries every diagnostic found."""
+
+    def __init__(self, diagnostics: list[Diagnostic]):
+        self.diagnostics = sorted(set(diagnostics), key=Diagnostic.sort_key)
+        first = self.diagnostics[0]
+        super().__init__(f"{_location(first.span)}: {first.message}")
+
+
+class UsageError(HHVError, ValueError):
+    """The command line asks for something that cannot be done."""
+
+
+def _location(span: Span) -> str:
+    return f"{span.path}:{span.line}:{span.column}"
+
+
+def render(diagnostic: Diagnostic, source: str | None = None) -> str:
+    """Format a diagnostic with its source line and a caret under the span.
+
+    Parameters
+    ----------
+    diagnostic : Diagnostic
+        The error to show.
+    source : str, optional
+        The text of the file; read from ``diagnostic.span.path`` when omitted.
+    """
+    span = diagnostic.span
+    head = f"{_location(span)}: error[{diagnostic.code.value}]: {diagnostic.message}"
+    lines = [head]
+    text = source if source is not None else _read_quietly(span.path)
+    if text is not None:
+        source_lines = text.splitlines()
+        if 1 <= span.line <= len(source_lines):
+            line_text = source_lines[span.line - 1].expandtabs(1)
+            if len(line_text) > 200:
+                line_text = line_text[:200] + " ..."
+            gutter = f"{span.line:5d} | "
+            width = 1
+            if span.end_line == span.line and span.end_column > span.column:
+                width = span.end_column - span.column
+            width = max(1, min(width, max(1, len(line_text) - span.column + 1)))
+            caret = " " * (span.column - 1) + "^" + "~" * (width - 1)
+            lines.append(gutter + line_text)
+            lines.append(" " * (len(gutter) - 2) + "| " + caret)
+    if diagnostic.hint:
+        lines.append(f"      = hint: {diagnostic.hint}")
+    return "\n".join(lines)
+
+
+def _read_quietly(path: Path) -> str | None:
+    try:
+        return Path(path).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return None

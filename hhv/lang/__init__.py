@@ -1,0 +1,1 @@
+"""The spec language: grammar, parser to a syntax tree, loader, elaboration."""

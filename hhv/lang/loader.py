@@ -1,0 +1,221 @@
+"""Load a spec file with its imports and data files, and elaborate it.
+
+Spec files are data: nothing in them is executed. An ``import`` resolves
+relative to the importing file and only inside the *import root* (the folder
+of the file that started the run, unless the caller widens it). Imports form
+a tree; a cycle is an error that names the chain.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from hhv.errors import Code, Diagnostic, SpecError, UsageError
+from hhv.lang import ast
+from hhv.lang.datafile import DataFile, data_value, read_data_file
+from hhv.lang.elaborate import (
+    AutomatonBinding,
+    Binding,
+    ConstBinding,
+    Elaborator,
+    Poison,
+    SystemBinding,
+)
+from hhv.lang.parser import MAX_FILE_BYTES, parse
+from hhv.model import expr as E
+from hhv.model.system import Model
+
+#: Deepest chain of imports accepted.
+MAX_IMPORT_DEPTH = 32
+#: Parsed modules by (resolved path, text hash); parsing is pure, so this is safe to share.
+_PARSE_CACHE: dict[tuple[Path, str], ast.Module] = {}
+
+
+@dataclass
+class _Loaded:
+    module: ast.Module | None
+    exports: dict[str, Binding]
+    elaborator: Elaborator | None
+
+
+def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
+         text: str | None = None) -> Model:
+    """Parse and elaborate the spec at ``path`` and everything it imports.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.hhv`` file to load. Diagnostics name files as given here.
+    import_root : path-like, optional
+        Folder that imports may not leave; the folder of ``path`` by default.
+    text : str, optional
+        Use this text instead of reading ``path`` (tests, fuzzing).
+
+    Raises
+    ------
+    SpecError
+        With every diagnostic found, in this file and in the files it imports.
+    UsageError
+        If ``path`` cannot be read.
+    """
+    display = Path(path)
+    resolved = display.resolve()
+    root = Path(import_root).resolve() if import_root is not None else resolved.parent
+    if text is None:
+        try:
+            text = _read(resolved)
+        except OSError as error:
+            raise UsageError(f"{display}: cannot read: {error.strerror or error}") from None
+        except UnicodeDecodeError:
+            raise UsageError(f"{display}: not UTF-8 text") from None
+    session = _Session(root)
+    loaded = session.load_module(display, resolved, text, stack=())
+    if session.diagnostics:
+        raise SpecError(session.diagnostics)
+    automata, systems, properties, origin = {}, {}, [], {}
+    for _, item in session.done.items():
+        if item.elaborator is None:
+            continue
+        for name, binding in item.elaborator.exports.items():
+            if isinstance(binding, AutomatonBinding):
+                automata.setdefault(name, binding.automaton)
+                origin.setdefault(name, item.module.path)
+            elif isinstance(binding, SystemBinding):
+                systems.setdefault(name, binding.system)
+                origin.setdefault(name, item.module.path)
+        properties.extend(item.elaborator.properties)
+    del loaded
+    return Model(root=display, automata=tuple(automata.values()), systems=tuple(systems.values()),
+                 properties=tuple(properties), origin=origin,
+                 files=tuple(item.module.path for item in session.done.values() if item.module))
+
+
+def _read(path: Path) -> str:
+    if path.stat().st_size > MAX_FILE_BYTES:
+        # let the parser report it with a location
+        with path.open("rb") as stream:
+            return stream.read(MAX_FILE_BYTES + 1).decode("utf-8", errors="replace")
+    return path.read_text(encoding="utf-8")
+
+
+class _Session:
+    def __init__(self, root: Path):
+        self.root = root
+        self.diagnostics: list[Diagnostic] = []
+        self.done: dict[Path, _Loaded] = {}
+        self.data: dict[Path, DataFile | Diagnostic] = {}
+
+    def _inside_root(self, resolved: Path) -> bool:
+        try:
+            resolved.relative_to(self.root)
+            return True
+        except ValueError:
+            return False
+
+    def load_module(self, display: Path, resolved: Path, text: str,
+                    stack: tuple[Path, ...]) -> _Loaded:
+        key = (resolved, hashlib.sha256(text.encode("utf-8", "replace")).hexdigest())
+        try:
+            module = _PARSE_CACHE.get(key) or parse(text, display)
+        except SpecError as error:
+            self.diagnostics.extend(error.diagnostics)
+            result = _Loaded(None, {}, None)
+            self.done[resolved] = result
+            return result
+        if module.path != display:
+            module = ast.Module(display, module.items, module.source)
+        if len(_PARSE_CACHE) > 256:
+            _PARSE_CACHE.clear()
+        _PARSE_CACHE[key] = module
+        stack = (*stack, resolved)
+        imported: dict[str, Binding] = {}
+        data: dict[str, Binding] = {}
+        incomplete = False  # an import failed, so unknown names may be its declarations
+        for item in module.items:
+            if isinstance(item, ast.ImportSpec):
+                child = self._import(display, item, stack)
+                if child is None or child.module is None:
+                    incomplete = True
+                else:
+                    for name, binding in child.exports.items():
+                        imported.setdefault(name, binding)
+            elif isinstance(item, ast.ImportData):
+                data.update(self._import_data(display, item))
+        elaborator = Elaborator(module, imported, data)
+        elaborator.run()
+        if incomplete:
+            self.diagnostics.extend(d for d in elaborator.diagnostics
+                                    if d.code not in (Code.UNKNOWN_NAME, Code.UNKNOWN_COMPONENT))
+        else:
+            self.diagnostics.extend(elaborator.diagnostics)
+        result = _Loaded(module, elaborator.exports, elaborator)
+        self.done[resolved] = result
+        return result
+
+    def _target(self, importer: Path, literal: ast.String) -> tuple[Path, Path] | None:
+        relative = Path(literal.value)
+        display = Path(os.path.normpath(importer.parent / relative))
+        resolved = (importer.resolve().parent / relative).resolve()
+        if relative.is_absolute() or not self._inside_root(resolved):
+            self.diagnostics.append(Diagnostic(
+                Code.IMPORT_OUTSIDE_ROOT, f"'{literal.value}' is outside the import root "
+                f"{self.root}", literal.span, hint="widen it with --import-root DIR"))
+            return None
+        return display, resolved
+
+    def _import(self, importer: Path, item: ast.ImportSpec,
+                stack: tuple[Path, ...]) -> _Loaded | None:
+        found = self._target(importer, item.path)
+        if found is None:
+            return None
+        display, resolved = found
+        if resolved in stack:
+            chain = " -> ".join(p.name for p in (*stack[stack.index(resolved):], resolved))
+            self.diagnostics.append(Diagnostic(Code.IMPORT_CYCLE, f"import cycle: {chain}",
+                                               item.path.span))
+            return None
+        if resolved in self.done:
+            return self.done[resolved]
+        if len(stack) >= MAX_IMPORT_DEPTH:
+            self.diagnostics.append(Diagnostic(Code.TOO_DEEP, f"imports nested deeper than "
+                                               f"{MAX_IMPORT_DEPTH} files", item.path.span))
+            return None
+        try:
+            text = _read(resolved)
+        except (OSError, UnicodeDecodeError) as error:
+            reason = "not UTF-8 text" if isinstance(error, UnicodeDecodeError) else \
+                (error.strerror or str(error)).lower()
+            self.diagnostics.append(Diagnostic(Code.FILE_NOT_FOUND, f"cannot import "
+                                               f"'{item.path.value}': {reason}", item.path.span))
+            return None
+        return self.load_module(display, resolved, text, stack)
+
+    def _import_data(self, importer: Path, item: ast.ImportData) -> dict[str, Binding]:
+        found = self._target(importer, item.path)
+        bindings: dict[str, Binding] = {}
+        if found is None:
+            return {n.text: Poison(n.span) for n in item.names}
+        display, resolved = found
+        if resolved not in self.data:
+            self.data[resolved] = read_data_file(resolved, display)
+        data = self.data[resolved]
+        if isinstance(data, Diagnostic):
+            if data.code == Code.FILE_NOT_FOUND:
+                data = Diagnostic(Code.FILE_NOT_FOUND, f"cannot import '{item.path.value}': "
+                                  f"{data.message.split(': ', 1)[-1]}", item.path.span)
+            self.diagnostics.append(data)
+            self.data[resolved] = Diagnostic(data.code, data.message, data.span)
+            return {n.text: Poison(n.span) for n in item.names}
+        for name in item.names:
+            value = data_value(data, name.text)
+            if isinstance(value, Diagnostic):
+                if value.code == Code.UNKNOWN_NAME:
+                    value = Diagnostic(value.code, value.message, name.span, value.hint)
+                self.diagnostics.append(value)
+                bindings[name.text] = Poison(name.span)
+            else:
+                bindings[name.text] = ConstBinding(E.Const(value.shape, None, value), name.span)
+        return bindings

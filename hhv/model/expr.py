@@ -1,0 +1,292 @@
+"""Typed expressions over the continuous variables of an automaton.
+
+An expression has a shape ``(rows, cols)`` and, where known, a unit. Parts
+without variables are folded into :class:`Const` during elaboration, so what
+remains mentions states, continuous inputs or disturbances. Two questions are
+answered here for the rest of hhv:
+
+* :func:`affine_form`: is the expression affine in the variables, and with
+  which coefficient matrices? (flows, guards, invariants, resets);
+* :func:`evaluate`: its value for given variable values (simulation, tests).
+
+Known nonlinear terms (``sin``/``cos`` of state components, as in the
+paper's rotation Omega(Theta)) stay in the tree as :class:`Apply` nodes and
+products of non-constant factors, so later analyses can enclose them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from hhv.model.units import Unit
+
+
+class VarKind(str, Enum):
+    """What a variable is, in the paper's tuple: X, U_C, or a disturbance input."""
+
+    STATE = "state"
+    INPUT = "input"
+    DISTURBANCE = "disturbance"
+
+
+@dataclass(frozen=True, eq=False)
+class Expr:
+    """Base of typed expressions. ``shape`` is (rows, cols); ``unit`` may be None."""
+
+    shape: tuple[int, int]
+    unit: Unit | None
+
+
+@dataclass(frozen=True, eq=False)
+class Const(Expr):
+    value: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        value = np.array(self.value, dtype=float, copy=True).reshape(self.shape)
+        value.setflags(write=False)
+        object.__setattr__(self, "value", value)
+
+
+@dataclass(frozen=True, eq=False)
+class Var(Expr):
+    """A whole vector variable (``index`` None) or one of its components."""
+
+    name: str = ""
+    kind: VarKind = VarKind.STATE
+    dim: int = 1
+    index: int | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Add(Expr):
+    terms: tuple[Expr, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class Neg(Expr):
+    operand: Expr = None
+
+
+@dataclass(frozen=True, eq=False)
+class Mul(Expr):
+    """Matrix product, or scaling when either factor is 1x1."""
+
+    left: Expr = None
+    right: Expr = None
+
+
+@dataclass(frozen=True, eq=False)
+class Div(Expr):
+    """Division by a scalar."""
+
+    numerator: Expr = None
+    denominator: Expr = None
+
+
+@dataclass(frozen=True, eq=False)
+class Transpose(Expr):
+    operand: Expr = None
+
+
+@dataclass(frozen=True, eq=False)
+class Block(Expr):
+    """Block matrix ``[a, b; c, d]``: rows of blocks with matching heights and widths."""
+
+    rows: tuple[tuple[Expr, ...], ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class Apply(Expr):
+    """An elementwise function of a 1x1 argument: sin, cos, tan, sqrt, exp, abs."""
+
+    function: str = ""
+    operand: Expr = None
+
+
+ELEMENTWISE = {
+    "sin": np.sin, "cos": np.cos, "tan": np.tan,
+    "sqrt": np.sqrt, "exp": np.exp, "abs": np.abs,
+}
+
+
+def children(expr: Expr) -> tuple[Expr, ...]:
+    """The direct sub-expressions of ``expr``."""
+    if isinstance(expr, Add):
+        return expr.terms
+    if isinstance(expr, (Neg, Transpose, Apply)):
+        return (expr.operand,)
+    if isinstance(expr, Mul):
+        return (expr.left, expr.right)
+    if isinstance(expr, Div):
+        return (expr.numerator, expr.denominator)
+    if isinstance(expr, Block):
+        return tuple(b for row in expr.rows for b in row)
+    return ()
+
+
+def variables(expr: Expr) -> set[str]:
+    """Names of the vector variables that ``expr`` mentions."""
+    found: set[str] = set()
+    stack = [expr]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Var):
+            found.add(node.name)
+        stack.extend(children(node))
+    return found
+
+
+def is_constant(expr: Expr) -> bool:
+    return isinstance(expr, Const)
+
+
+def evaluate(expr: Expr, values: dict[str, np.ndarray]) -> np.ndarray:
+    """Value of ``expr`` with each vector variable taken from ``values`` (SI units)."""
+    if isinstance(expr, Const):
+        return expr.value
+    if isinstance(expr, Var):
+        vector = np.asarray(values[expr.name], dtype=float).reshape(expr.dim, 1)
+        return vector if expr.index is None else vector[expr.index:expr.index + 1, :]
+    if isinstance(expr, Add):
+        return sum((evaluate(t, values) for t in expr.terms[1:]), evaluate(expr.terms[0], values))
+    if isinstance(expr, Neg):
+        return -evaluate(expr.operand, values)
+    if isinstance(expr, Mul):
+        left, right = evaluate(expr.left, values), evaluate(expr.right, values)
+        if left.shape == (1, 1) or right.shape == (1, 1):
+            return left * right
+        return left @ right
+    if isinstance(expr, Div):
+        return evaluate(expr.numerator, values) / evaluate(expr.denominator, values)
+    if isinstance(expr, Transpose):
+        return evaluate(expr.operand, values).T
+    if isinstance(expr, Block):
+        return np.block([[evaluate(b, values) for b in row] for row in expr.rows])
+    if isinstance(expr, Apply):
+        return ELEMENTWISE[expr.function](evaluate(expr.operand, values))
+    raise TypeError(f"not an expression: {expr!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class AffineForm:
+    """``sum_k coefficients[k] @ v_k + constant`` for vector variables ``v_k``.
+
+    ``coefficients`` maps a variable name to a matrix of shape
+    (rows, dim of the variable); ``constant`` has shape (rows, 1).
+    """
+
+    coefficients: dict[str, np.ndarray]
+    constant: np.ndarray
+
+    @property
+    def rows(self) -> int:
+        return self.constant.shape[0]
+
+    def coefficient(self, name: str, dim: int) -> np.ndarray:
+        """The coefficient matrix of ``name`` (zeros when it does not appear)."""
+        found = self.coefficients.get(name)
+        return np.zeros((self.rows, dim)) if found is None else found
+
+    def scaled(self, factor: np.ndarray) -> "AffineForm":
+        """``factor @ self`` for a constant matrix, or ``factor * self`` for a scalar."""
+        if factor.shape == (1, 1):
+            return AffineForm({k: factor[0, 0] * v for k, v in self.coefficients.items()},
+                              factor[0, 0] * self.constant)
+        return AffineForm({k: factor @ v for k, v in self.coefficients.items()},
+                          factor @ self.constant)
+
+    def plus(self, other: "AffineForm") -> "AffineForm":
+        merged = dict(self.coefficients)
+        for name, value in other.coefficients.items():
+            merged[name] = merged[name] + value if name in merged else value
+        return AffineForm(merged, self.constant + other.constant)
+
+
+def affine_form(expr: Expr) -> AffineForm | None:
+    """Decompose a column expression into an :class:`AffineForm`, or None if nonlinear."""
+    if expr.shape[1] != 1:
+        return None
+    return _affine(expr)
+
+
+def _affine(expr: Expr) -> AffineForm | None:
+    rows = expr.shape[0]
+    if isinstance(expr, Const):
+        if expr.shape[1] != 1:
+            return None
+        return AffineForm({}, expr.value.copy())
+    if isinstance(expr, Var):
+        if expr.index is None:
+            coefficient = np.eye(expr.dim)
+        else:
+            coefficient = np.zeros((1, expr.dim))
+            coefficient[0, expr.index] = 1.0
+        return AffineForm({expr.name: coefficient}, np.zeros((rows, 1)))
+    if isinstance(expr, Add):
+        forms = [_affine(t) for t in expr.terms]
+        if any(f is None for f in forms):
+            return None
+        total = forms[0]
+        for f in forms[1:]:
+            total = total.plus(f)
+        return total
+    if isinstance(expr, Neg):
+        inner = _affine(expr.operand)
+        return None if inner is None else inner.scaled(-np.ones((1, 1)))
+    if isinstance(expr, Mul):
+        if isinstance(expr.left, Const):
+            inner = _affine(expr.right)
+            return None if inner is None else inner.scaled(expr.left.value)
+        if isinstance(expr.right, Const) and expr.right.shape == (1, 1):
+            inner = _affine(expr.left)
+            return None if inner is None else inner.scaled(expr.right.value)
+        return None
+    if isinstance(expr, Div):
+        if not isinstance(expr.denominator, Const):
+            return None
+        inner = _affine(expr.numerator)
+        return None if inner is None else inner.scaled(1.0 / expr.denominator.value)
+    if isinstance(expr, Block):
+        if any(len(row) != 1 for row in expr.rows):
+            return None
+        forms = [_affine(row[0]) for row in expr.rows]
+        if any(f is None for f in forms):
+            return None
+        names = {n for f in forms for n in f.coefficients}
+        dims = {}
+        for f in forms:
+            for n, c in f.coefficients.items():
+                dims[n] = c.shape[1]
+        return AffineForm(
+            {n: np.vstack([f.coefficient(n, dims[n]) for f in forms]) for n in names},
+            np.vstack([f.constant for f in forms]),
+        )
+    return None
+
+
+def render(expr: Expr) -> str:
+    """A compact text form, for messages and reports."""
+    if isinstance(expr, Const):
+        if expr.shape == (1, 1):
+            return f"{expr.value[0, 0]:g}"
+        return f"<{expr.shape[0]}x{expr.shape[1]} constant>"
+    if isinstance(expr, Var):
+        return expr.name if expr.index is None else f"{expr.name}[{expr.index}]"
+    if isinstance(expr, Add):
+        return "(" + " + ".join(render(t) for t in expr.terms) + ")"
+    if isinstance(expr, Neg):
+        return "-" + render(expr.operand)
+    if isinstance(expr, Mul):
+        return f"{render(expr.left)}*{render(expr.right)}"
+    if isinstance(expr, Div):
+        return f"{render(expr.numerator)}/{render(expr.denominator)}"
+    if isinstance(expr, Transpose):
+        return render(expr.operand) + "'"
+    if isinstance(expr, Block):
+        return "[" + "; ".join(", ".join(render(b) for b in row) for row in expr.rows) + "]"
+    if isinstance(expr, Apply):
+        return f"{expr.function}({render(expr.operand)})"
+    return repr(expr)
