@@ -1,0 +1,122 @@
+"""The command line: output shapes and exit codes of docs/cli.md."""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+import hhv
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "hhv", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+def test_version():
+    out = run("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"hhv {hhv.__version__}"
+
+
+def test_check_bundled_specs_reports_unknown_not_proved(specs_dir):
+    out = run("check", "--format", "json", specs_dir.parent)
+    assert out.returncode == 3, out.stderr
+    report = json.loads(out.stdout)
+    assert report["hhv_version"] == hhv.__version__
+    assert set(report["summary"]) == {"proved", "violated", "unknown", "error"}
+    assert report["summary"]["proved"] == 0 and report["summary"]["error"] == 0
+    assert report["summary"]["unknown"] == len(report["results"]) > 0
+    keys = {"file", "system", "property", "verdict", "method", "time_s", "margin", "message",
+            "witness"}
+    for result in report["results"]:
+        assert keys <= set(result)
+        assert result["verdict"] == "unknown"
+        assert "not supported yet" in result["message"]
+
+
+def test_allow_unknown_exits_zero(specs_dir):
+    assert run("check", "--allow-unknown", specs_dir).returncode == 0
+
+
+def test_check_writes_the_report_file(specs_dir, tmp_path):
+    target = tmp_path / "report.json"
+    out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
+    assert out.returncode == 3 and out.stdout == ""
+    assert json.loads(target.read_text())["summary"]["unknown"] == 6
+
+
+def test_show_text_lists_the_tuple(specs_dir):
+    out = run("show", specs_dir / "regulation.hhv")
+    assert out.returncode == 0
+    assert "automaton Regulation" in out.stdout and "E     vc -> pc on cmd_P" in out.stdout
+
+
+def test_show_json_shape(specs_dir):
+    out = run("show", "--format", "json", specs_dir / "mission.hhv")
+    model = json.loads(out.stdout)
+    assert set(model) == {"automata", "systems", "properties"}
+    assert {"name", "modes", "initial_modes", "states", "inputs", "outputs",
+            "edges"} <= set(model["automata"][0])
+    assert model["systems"][0]["name"] == "Mission"
+    assert model["systems"][0]["components"] == ["MissionSupervisor", "OfflinePlanner",
+                                                 "Regulation"]
+    assert {"name", "system", "kind"} == set(model["properties"][0])
+
+
+@pytest.mark.parametrize("args", [("check", "no/such/path"), ("show",), ("frobnicate",),
+                                  ("check", "--format", "xml", ".")])
+def test_usage_errors_exit_2_without_traceback(args, tmp_path):
+    out = run(*args, cwd=tmp_path)
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr
+
+
+def test_check_of_an_invalid_file_exits_2_and_reports_error(tmp_path):
+    bad = tmp_path / "bad.hhv"
+    bad.write_text("automaton A {\n  state x [m];\n  mode m { flow { der(x) = y; } }\n"
+                   "  initial m { x in point(0); }\n}\n")
+    out = run("check", "--format", "json", tmp_path)
+    assert out.returncode == 2
+    assert f"{bad}:3:28: error[HHV010]: unknown name 'y'" in out.stderr
+    result = json.loads(out.stdout)["results"][0]
+    assert result["verdict"] == "error" and result["diagnostics"][0]["code"] == "HHV010"
+
+
+def test_violated_beats_unknown_and_error_beats_violated():
+    from hhv.check.verdict import Report, Result, Verdict
+
+    def report(*verdicts):
+        return Report([Result("f", "S", "p", v, "m", 0.0, "") for v in verdicts])
+
+    assert report(Verdict.PROVED).exit_code() == 0
+    assert report(Verdict.PROVED, Verdict.UNKNOWN).exit_code() == 3
+    assert report(Verdict.UNKNOWN).exit_code(allow_unknown=True) == 0
+    assert report(Verdict.UNKNOWN, Verdict.VIOLATED).exit_code() == 1
+    assert report(Verdict.VIOLATED, Verdict.ERROR).exit_code() == 2
+
+
+def test_unsupported_property_kinds_are_never_proved(tmp_path):
+    from hhv.check.runner import check_file
+
+    spec = tmp_path / "s.hhv"
+    spec.write_text(textwrap.dedent("""\
+        automaton A {
+          state x [m];
+          mode m { flow { der(x) = 0; } }
+          initial m { x in point(0); }
+        }
+        automaton A2 {
+          state y [m];
+          mode n { flow { der(y) = 0; } }
+          initial n { y in point(0); }
+        }
+        system S = A || A2;
+        property trivially_true on S: always A.x < 1 [m];
+        property also on S: never A.x > 5 [m];
+        property reach on S: eventually A in m within 1 [s];
+    """))
+    results = check_file(spec)
+    assert [r.verdict.value for r in results] == ["unknown"] * 3
+    assert all("not supported yet" in r.message for r in results)
