@@ -37,10 +37,13 @@ class DataFile:
     text: str
 
     def key_span(self, name: str) -> Span:
-        match = re.search(rf"^[ \t]*{re.escape(name)}[ \t]*=", self.text, flags=re.MULTILINE)
+        match = re.search(rf"^[ \t]*{re.escape(name)}[ \t]*=", self.text, flags=re.MULTILINE) \
+            or re.search(rf"^[ \t]*\[[ \t]*{re.escape(name)}[ \t]*\]", self.text, flags=re.MULTILINE)
         if match is None:
             return Span(self.path, 1, 1, 1, 2)
         start = match.start() + len(match.group(0)) - len(match.group(0).lstrip())
+        if self.text[start] == "[":
+            start = self.text.index(name, start)
         line = self.text.count("\n", 0, start) + 1
         column = start - (self.text.rfind("\n", 0, start) + 1) + 1
         return Span(self.path, line, column, line, column + len(name))
@@ -57,15 +60,19 @@ def read_data_file(path: Path, display: Path) -> DataFile | Diagnostic:
     except UnicodeDecodeError:
         return Diagnostic(Code.DATA_FILE, "data file is not UTF-8 text", Span(display, 1, 1, 1, 2))
     except OSError as error:
-        return Diagnostic(Code.FILE_NOT_FOUND, f"cannot read data file: {error.strerror}",
+        return Diagnostic(Code.FILE_NOT_FOUND, f"cannot read data file: {(error.strerror or str(error)).lower()}",
                           Span(display, 1, 1, 1, 2))
     try:
         values = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         message = str(error)
         found = re.search(r"\(at line (\d+), column (\d+)\)", message)
-        line, column = (int(found.group(1)), int(found.group(2))) if found else (1, 1)
-        message = re.sub(r"\s*\(at line \d+, column \d+\)", "", message)
+        if found:
+            line, column = int(found.group(1)), int(found.group(2))
+        else:  # "(at end of document)"
+            line = text.count("\n") + (0 if text.endswith("\n") else 1)
+            column = len(text.rstrip("\n").rsplit("\n", 1)[-1]) + 1
+        message = re.sub(r"\s*\(at (line \d+, column \d+|end of document)\)", "", message)
         return Diagnostic(Code.DATA_FILE, f"invalid TOML: {message}",
                           Span(display, line, column, line, column + 1))
     except RecursionError:

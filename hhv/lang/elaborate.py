@@ -154,6 +154,9 @@ def unit_of(node: ast.UnitExpr | None) -> Unit | None:
     if node is None:
         return None
     for factor in node.factors:
+        if abs(factor.power) > 8:
+            _fail(Code.UNKNOWN_UNIT, f"unit power {factor.power} is out of range (-8..8)",
+                  factor.name.span)
         if factor.name.text not in KNOWN:
             _fail(Code.UNKNOWN_UNIT, f"unknown unit '{factor.name.text}'", factor.name.span,
                   hint="known units: " + ", ".join(sorted(KNOWN)))
@@ -194,9 +197,10 @@ class ExprBuilder:
                   hint="sets (point, box, zonotope, ellipsoid) go after 'in'")
         return result
 
-    def build_set(self, node: ast.Expr) -> ConvexSet:
+    def build_set(self, node: ast.Expr, unit: Unit | None = None) -> ConvexSet:
+        """A constant set; if ``unit`` is given, written units of its points must agree."""
         if isinstance(node, ast.Call) and node.function.text in _SET_CONSTRUCTORS:
-            return self._set(node)
+            return self._set(node, unit)
         if isinstance(node, ast.Ref):
             binding = self.scope.lookup(node.parts[0].text)
             if isinstance(binding, Poison):
@@ -308,7 +312,8 @@ class ExprBuilder:
 
     def _size(self, rows: int, cols: int, span: ast.Span):
         if rows * cols > MAX_ELEMENTS:
-            _fail(Code.TOO_LARGE, f"a {rows}x{cols} matrix exceeds {MAX_ELEMENTS} entries", span)
+            _fail(Code.TOO_LARGE, f"a {rows:.3g}x{cols:.3g} matrix exceeds {MAX_ELEMENTS} entries",
+                  span)
 
     def _call(self, node: ast.Call):
         name = node.function.text
@@ -358,9 +363,12 @@ class ExprBuilder:
             if value.shape[0] != value.shape[1]:
                 _fail(Code.DIMENSION_MISMATCH, f"inv() needs a square matrix, got "
                       f"{value.shape[0]}x{value.shape[1]}", node.args[0].span)
-            if value.size == 0 or np.linalg.cond(value) > 1e12:
+            if value.size == 0:
+                _fail(Code.DIMENSION_MISMATCH, "inv() of an empty matrix", node.args[0].span)
+            condition = np.linalg.cond(value)
+            if not condition < 1e12:
                 _fail(Code.SINGULAR_MATRIX, "matrix is singular or nearly so "
-                      f"(condition number {np.linalg.cond(value):.3g})", node.args[0].span)
+                      f"(condition number {condition:.3g})", node.args[0].span)
             return E.Const(value.shape, None, np.linalg.inv(value))
         # elementwise functions
         self._args(node, 1)
@@ -381,11 +389,15 @@ class ExprBuilder:
                   f"{operand.shape[0]}x{operand.shape[1]}", node.args[0].span)
         return E.Apply((1, 1), operand.unit if name == "abs" else None, name, operand)
 
-    def _set(self, node: ast.Call) -> ConvexSet:
+    def _set(self, node: ast.Call, unit: Unit | None = None) -> ConvexSet:
         name = node.function.text
 
         def vector(arg):
-            value = self.constant(arg)
+            built = self.build(arg)
+            if not isinstance(built, E.Const):
+                _fail(Code.NOT_CONSTANT, "expected a constant", arg.span)
+            _check_units(unit, built.unit, arg.span, f"the points of {name}()")
+            value = built.value
             if 1 not in value.shape and value.size:
                 _fail(Code.DIMENSION_MISMATCH, f"expected a vector, got "
                       f"{value.shape[0]}x{value.shape[1]}", arg.span)
@@ -452,7 +464,11 @@ class ExprBuilder:
                       f" {_dims(rs)} {'to' if node.op == '+' else 'from'} {_dims(ls)}", node.span)
             unit = _check_units(left.unit, right.unit, node.span, f"'{node.op}'")
             if isinstance(left, E.Const) and isinstance(right, E.Const):
-                value = left.value + right.value if node.op == "+" else left.value - right.value
+                with np.errstate(all="ignore"):
+                    value = left.value + right.value if node.op == "+" else \
+                        left.value - right.value
+                if not np.all(np.isfinite(value)):
+                    _fail(Code.NON_FINITE, "sum is not finite", node.span)
                 return E.Const(ls, unit, value)
             if node.op == "-":
                 right = E.Neg(rs, right.unit, right)
@@ -468,11 +484,11 @@ class ExprBuilder:
                       node.span)
             unit = _product_unit(left, right)
             if isinstance(left, E.Const) and isinstance(right, E.Const):
-                if ls == (1, 1) or rs == (1, 1):
-                    value = left.value * right.value
-                else:
-                    value = left.value @ right.value
                 with np.errstate(all="ignore"):
+                    if ls == (1, 1) or rs == (1, 1):
+                        value = left.value * right.value
+                    else:
+                        value = left.value @ right.value
                     finite = np.all(np.isfinite(value))
                 if not finite:
                     _fail(Code.NON_FINITE, "product is not finite", node.span)
@@ -491,7 +507,8 @@ class ExprBuilder:
             if right.value[0, 0] == 0:
                 _fail(Code.NON_FINITE, "division by zero", node.right.span)
             if isinstance(left, E.Const):
-                value = left.value / right.value[0, 0]
+                with np.errstate(all="ignore"):
+                    value = left.value / right.value[0, 0]
                 if not np.all(np.isfinite(value)):
                     _fail(Code.NON_FINITE, "quotient is not finite", node.span)
                 return E.Const(ls, unit, value)
@@ -535,7 +552,7 @@ class ConstraintBuilder:
             return [self._condition(port, node.values, node.span, negate=False)]
         # membership in a set
         operand = self.exprs.build(node.operand)
-        bound = self.exprs.build_set(node.set)
+        bound = self.exprs.build_set(node.set, operand.unit)
         if operand.shape != (bound.dim, 1):
             _fail(Code.DIMENSION_MISMATCH, f"{_dims(operand.shape)} vector against a set of "
                   f"dimension {bound.dim}", node.span)
@@ -770,8 +787,13 @@ class Elaborator:
                 connection = self._connection(node, by_name)
             except _Fail as failure:
                 self.report(failure)
+                target = by_name.get(node.target.parts[0].text)
+                if target is not None and len(node.target.parts) == 2:
+                    driven.setdefault((target.name, node.target.parts[1].text), None)
                 continue
             key = (connection.target, connection.target_port)
+            if driven.get(key, False) is None:
+                continue  # an earlier connection to this input failed and was reported
             if key in driven:
                 self.diagnostics.append(Diagnostic(
                     Code.INPUT_DRIVEN_TWICE, f"input '{node.target.text}' is already connected "
@@ -950,6 +972,8 @@ class _AutomatonBuilder:
         self.signal_outputs: dict[str, SignalPort] = {}
         self.fixed_outputs: dict[str, E.Expr] = {}
         self.input_values: dict[str, tuple[str, ast.Span]] = {}  # value -> (port, span)
+        self.outputs_seen: dict[str, EventPort | SignalPort] = {}
+        self.failed_outputs: set[str] = set()
 
     def report(self, failure: _Fail) -> None:
         self.failed = True
@@ -975,7 +999,6 @@ class _AutomatonBuilder:
         return True
 
     def build(self) -> HybridAutomaton | None:
-        self.outputs_seen: dict[str, Binding] = {}
         items = self.item.items
         modes = [i for i in items if isinstance(i, ast.ModeDecl)]
         mode_spans: dict[str, ast.Span] = {}
@@ -997,7 +1020,15 @@ class _AutomatonBuilder:
                 if len(self.owner.diagnostics) > errors:
                     self.failed = True
             elif not isinstance(item, (ast.ModeDecl, ast.InitialDecl, ast.EdgeDecl)):
-                self.attempt(self._declaration, item)
+                try:
+                    self._declaration(item)
+                except _Fail as failure:
+                    self.report(failure)
+                    # later uses of the name must not report the same cause again
+                    if isinstance(item, (ast.OutputEvent, ast.OutputSignal)):
+                        self.failed_outputs.add(item.name.text)
+                    else:
+                        self.scope.names.setdefault(item.name.text, Poison(item.span))
         built_modes = {}
         for mode in modes:
             if mode.name.text in built_modes:
@@ -1053,7 +1084,8 @@ class _AutomatonBuilder:
         elif isinstance(item, ast.InputDisturbance):
             components, units = self.owner._shape(item.shape, item.name)
             try:
-                bound = ExprBuilder(self.scope, allow_variables=False).build_set(item.set)
+                bound = ExprBuilder(self.scope, allow_variables=False).build_set(
+                    item.set, _common(units))
             except _Fail:
                 self.scope.names.setdefault(item.name.text, Poison(item.span))
                 raise
@@ -1092,11 +1124,14 @@ class _AutomatonBuilder:
                 self.fixed_outputs[item.name.text] = self._signal_value(port, item.value)
 
     def _values(self, names: tuple[ast.Name, ...]) -> tuple[str, ...]:
+        """The listed values without repeats; a repeat is reported, the port still declared."""
         seen: list[str] = []
         for name in names:
             if name.text in seen:
-                _fail(Code.DUPLICATE_NAME, f"value '{name.text}' is listed twice", name.span)
-            seen.append(name.text)
+                self.report(_Fail(Diagnostic(Code.DUPLICATE_NAME,
+                                             f"value '{name.text}' is listed twice", name.span)))
+            else:
+                seen.append(name.text)
         return tuple(seen)
 
     def _signal_value(self, port: SignalPort, node: ast.Expr) -> E.Expr:
@@ -1235,6 +1270,8 @@ class _AutomatonBuilder:
 
     def _output(self, eq: ast.OutputEq, exprs, event_values, signal_values, assigned) -> None:
         name = eq.name.text
+        if name in self.failed_outputs:
+            raise _Fail(None)
         if name in assigned:
             _fail(Code.OUTPUT_DRIVEN_TWICE, f"output '{name}' is already set at line "
                   f"{assigned[name].line}", eq.name.span)
@@ -1281,7 +1318,7 @@ class _AutomatonBuilder:
             if name in sets:
                 _fail(Code.DUPLICATE_NAME, f"initial set of '{name}' is given twice",
                       eq.target.span)
-            bound = builder.build_set(eq.set)
+            bound = builder.build_set(eq.set, _common(state.units))
             if bound.dim != state.dim:
                 _fail(Code.DIMENSION_MISMATCH, f"state '{name}' has dimension {state.dim} but its "
                       f"initial set has dimension {bound.dim}", eq.set.span)

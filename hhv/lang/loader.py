@@ -145,7 +145,12 @@ class _Session:
             elif isinstance(item, ast.ImportData):
                 data.update(self._import_data(display, item))
         elaborator = Elaborator(module, imported, data)
-        elaborator.run()
+        try:
+            elaborator.run()
+        except RecursionError:
+            elaborator.diagnostics.append(Diagnostic(
+                Code.TOO_DEEP, "expression is nested too deeply (split long sums into "
+                "constants)", ast.Span(display, 1, 1, 1, 2)))
         if incomplete:
             self.diagnostics.extend(d for d in elaborator.diagnostics
                                     if d.code not in (Code.UNKNOWN_NAME, Code.UNKNOWN_COMPONENT))

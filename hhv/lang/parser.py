@@ -65,10 +65,13 @@ def parse(text: str, path: Path) -> ast.Module:
     except lark.exceptions.VisitError as error:
         if isinstance(error.orig_exc, SpecError):
             raise error.orig_exc from None
+        if isinstance(error.orig_exc, RecursionError):
+            _too_deep("expression is nested too deeply (split long sums into constants)",
+                      path, 1, 1)
         raise
-    except RecursionError:  # pragma: no cover - the nesting check comes first
-        raise SpecError([Diagnostic(Code.TOO_DEEP, "input is nested too deeply",
-                                    ast.Span(path, 1, 1, 1, 2))]) from None
+    except RecursionError:
+        _too_deep("expression is nested too deeply (split long sums into constants)",
+                  path, 1, 1)
     return ast.Module(path=path, items=tuple(items), source=text)
 
 
@@ -78,22 +81,21 @@ def _check_nesting(text: str, path: Path) -> None:
     Unary minus and transpose chains nest too; they count as one level each.
     """
     depth = 0
-    line, column = 1, 0
+    run = 0  # unary operators in a row, outside comments and strings
     i, n = 0, len(text)
+
+    def where(index: int) -> tuple[int, int]:
+        return text.count("\n", 0, index) + 1, index - text.rfind("\n", 0, index)
+
     while i < n:
         ch = text[i]
-        column += 1
-        if ch == "\n":
-            line, column = line + 1, 0
-        elif ch == "/" and text.startswith("//", i):
+        if ch == "/" and text.startswith("//", i):
             end = text.find("\n", i)
             i = n if end < 0 else end
             continue
         elif ch == "/" and text.startswith("/*", i):
             end = text.find("*/", i + 2)
-            stop = n if end < 0 else end + 2
-            line += text.count("\n", i, stop)
-            i = stop
+            i = n if end < 0 else end + 2
             continue
         elif ch == '"':
             end = text.find('"', i + 1)
@@ -102,28 +104,21 @@ def _check_nesting(text: str, path: Path) -> None:
         elif ch in "([{":
             depth += 1
             if depth > MAX_NESTING:
-                raise SpecError([Diagnostic(
-                    Code.TOO_DEEP,
-                    f"brackets nested deeper than {MAX_NESTING} levels",
-                    ast.Span(path, line, column, line, column + 1),
-                )])
+                _too_deep(f"brackets nested deeper than {MAX_NESTING} levels", path, *where(i))
         elif ch in ")]}":
             depth = max(0, depth - 1)
-        i += 1
-    longest = 0
-    run = 0
-    for ch in text:
         if ch in "-'":
             run += 1
-            longest = max(longest, run)
+            if run > MAX_NESTING:
+                _too_deep(f"more than {MAX_NESTING} unary operators in a row", path, *where(i))
         elif not ch.isspace():
             run = 0
-    if longest > MAX_NESTING:
-        raise SpecError([Diagnostic(
-            Code.TOO_DEEP,
-            f"more than {MAX_NESTING} unary operators in a row",
-            ast.Span(path, 1, 1, 1, 2),
-        )])
+        i += 1
+
+
+def _too_deep(message: str, path: Path, line: int, column: int) -> None:
+    raise SpecError([Diagnostic(Code.TOO_DEEP, message, ast.Span(path, line, column, line,
+                                                                 column + 1))])
 
 
 _TOKEN_DESCRIPTIONS = {
