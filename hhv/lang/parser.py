@@ -26,8 +26,16 @@ MAX_NESTING = 64
 
 
 def grammar_text() -> str:
-    """Return the text of the grammar shipped with the installed package."""
-    return resources.files("hhv.grammars").joinpath("hhv.lark").read_text(encoding="utf-8")
+    """Return the text of the grammar shipped with the package.
+
+    An installed hhv reads ``hhv/grammars/hhv.lark``; hhv imported from a source
+    checkout (``python -m hhv`` in the repository) reads ``grammars/hhv.lark``.
+    """
+    try:
+        shipped = resources.files("hhv.grammars").joinpath("hhv.lark")
+    except ModuleNotFoundError:
+        shipped = Path(__file__).resolve().parents[2] / "grammars" / "hhv.lark"
+    return shipped.read_text(encoding="utf-8")
 
 
 @functools.lru_cache(maxsize=1)
