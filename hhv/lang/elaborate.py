@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -806,7 +805,6 @@ class Elaborator:
             for port in (*target.event_inputs, *target.signal_inputs):
                 if (target.name, port.name) in driven:
                     continue
-                kind = "event" if isinstance(port, EventPort) else "signal"
                 sources = [c for c in components if c is not target and any(
                     o.name == port.name for o in (*c.event_outputs, *c.signal_outputs))]
                 if len(sources) > 1:
@@ -1205,7 +1203,7 @@ class _AutomatonBuilder:
                     f"'{state.name}'", node.name.span,
                     hint=f"write 'der({state.name}) = 0' if it is constant here")))
                 failed = True
-        for name, port in self.signal_outputs.items():
+        for name in self.signal_outputs:
             if name in self.fixed_outputs:
                 signal_values[name] = self.fixed_outputs[name]
             elif name not in signal_values and not failed:

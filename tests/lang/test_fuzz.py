@@ -17,8 +17,8 @@ from hhv.lang.loader import load
 SPECS = Path(__file__).resolve().parents[2] / "specs" / "helicopter"
 FILES = sorted(SPECS.glob("*.hhv"))
 TEXTS = {path: path.read_text() for path in FILES}
-TOKEN = re.compile(r"\s+|//[^\n]*|[A-Za-z_][A-Za-z0-9_]*|[0-9.]+(?:[eE][-+]?[0-9]+)?|\"[^\"]*\"|:=|->|\|\||[<>=!]=|.",
-                   re.DOTALL)
+TOKEN = re.compile(r"\s+|//[^\n]*|[A-Za-z_][A-Za-z0-9_]*|[0-9.]+(?:[eE][-+]?[0-9]+)?"
+                   r"|\"[^\"]*\"|:=|->|\|\||[<>=!]=|.", re.DOTALL)
 TOKENS = {path: TOKEN.findall(text) for path, text in TEXTS.items()}
 
 
