@@ -1184,6 +1184,8 @@ class _AutomatonBuilder:
             elif state.name in component_flows:
                 parts = component_flows[state.name]
                 missing = [state.components[i] for i in range(state.dim) if i not in parts]
+                if missing and failed:
+                    continue  # a flow equation of this mode failed and was reported
                 if missing:
                     self.report(_Fail(Diagnostic(
                         Code.MISSING_FLOW, f"mode '{node.name.text}' gives no flow for "

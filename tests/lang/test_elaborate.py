@@ -1,0 +1,143 @@
+"""Elaboration of valid specs: each construct ends up in the typed model as the paper's tuple says."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from hhv.lang.loader import load
+from hhv.model import DiscreteCondition, LinearConstraint, SetMembership
+from hhv.model.expr import affine_form, evaluate
+from hhv.model.property import And, ModePredicate, Not, Or
+from hhv.sets import Box, Ellipsoid, Point, Zonotope
+
+SPEC = """\
+const k = 2;
+const M = [1, 0; 0, 1] * k;
+automaton A {
+  state x (p [m], v [m/s]);
+  state t [s];
+  input event go : {fast, slow};
+  input signal u[2];
+  input disturbance d (d1 [m/s]) in ellipsoid([0], [[0.25]]);
+  output event level : {hi, lo};
+  output event where = mode;
+  output signal y[2] = x;
+  let speed = x.v * 2;
+  mode m1 {
+    flow { der(x.p) = x.v; der(x.v) = -x.p * 1 [1/s^2] + d * 1 [1/s]; der(t) = 1; }
+    inv { -1 [m] <= x.p <= 1 [m]; abs(x.v) < 36 [km/h]; x in box([-5; -5], [5; 5]); }
+    output { level = hi; }
+  }
+  mode m2 {
+    flow { der(x) = M * x + u; der(t) = 0; }
+    inv { go == fast; }
+  }
+  initial m1 { x in box([0; 0], [1; 2]); t in point(0); }
+  initial m2 { x in zonotope([0; 0], [1, 0; 0, 1]); t in point(0); }
+  edge m1 -> m2 on {fast, slow} when t >= 1 [min] and go != slow reset { x.v := -x.v; t := 0; };
+  edge * -> m1 on slow;
+}
+automaton B {
+  state z [m];
+  input signal y[2];
+  mode n { flow { der(z) = [1, 0] * y; } }
+  initial n { z in point(0); }
+}
+system S = A || B;
+property p on S: always (A in m1 or not B in n) and A.x.p < 1 [m] with { horizon = 2 [s]; };
+property q on S: eventually A in {m1, m2} within 500 [ms];
+"""
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "s.hhv"
+    path.write_text(SPEC)
+    return load(path)
+
+
+def test_states_ports_and_sets(model):
+    a = model.automaton("A")
+    assert [(s.name, s.components) for s in a.states] == [("x", ("p", "v")), ("t", ("t",))]
+    assert [p.name for p in a.event_inputs] == ["go"] and a.event_inputs[0].values == ("fast",
+                                                                                          "slow")
+    assert isinstance(a.disturbances[0].bound, Ellipsoid)
+    assert isinstance(a.init[0].sets["x"], Box) and isinstance(a.init[0].sets["t"], Point)
+    assert isinstance(a.init[1].sets["x"], Zonotope) and a.initial_modes == ("m1", "m2")
+    assert [p.name for p in a.event_outputs] == ["level", "where"]
+    assert a.event_outputs[1].is_mode and a.event_outputs[1].values == ("m1", "m2")
+
+
+def test_outputs_per_mode(model):
+    a = model.automaton("A")
+    assert dict(a.modes["m1"].event_outputs) == {"level": "hi", "where": "m1"}
+    assert dict(a.modes["m2"].event_outputs) == {"where": "m2"}  # sends no level in m2
+    y = a.modes["m2"].signal_outputs["y"]
+    assert np.array_equal(evaluate(y, {"x": [3, 4]}).ravel(), [3, 4])
+
+
+def test_component_flows_form_one_affine_flow(model):
+    form = model.automaton("A").modes["m1"].flows["x"].affine()
+    assert np.array_equal(form.coefficient("x", 2), [[0, 1], [-1, 0]])
+    assert np.array_equal(form.coefficient("d", 1), [[0], [1]])
+    assert np.array_equal(model.automaton("A").modes["m2"].flows["x"].affine()
+                          .coefficient("x", 2), 2 * np.eye(2))
+
+
+def test_invariants_are_linear_and_in_si(model):
+    atoms = model.automaton("A").modes["m1"].invariant.atoms
+    assert [type(a) for a in atoms] == [LinearConstraint] * 4 + [SetMembership]
+    speed_bound = atoms[2].rhs.value[0, 0]
+    assert speed_bound == pytest.approx(10.0)  # 36 km/h
+    inv2 = model.automaton("A").modes["m2"].invariant.atoms
+    assert inv2 == (DiscreteCondition("go", frozenset({"fast"}), "go == fast", inv2[0].span),)
+
+
+def test_edges_triggers_guards_resets(model):
+    a = model.automaton("A")
+    first = a.edges[0]
+    assert (first.source, first.target, first.events) == ("m1", "m2", ("fast", "slow"))
+    clock, port = first.guard.atoms
+    assert clock.rhs.value[0, 0] == 60.0  # 1 min
+    assert port.values == frozenset({"fast"})  # go != slow
+    new_x = evaluate(first.reset["x"], {"x": [1.0, 2.0], "t": [5.0]}).ravel()
+    assert np.array_equal(new_x, [1.0, -2.0])
+    assert affine_form(first.reset["t"]).constant[0, 0] == 0
+    wildcard = [(e.source, e.target) for e in a.edges[1:]]
+    assert wildcard == [("m2", "m1")]  # `*` is every mode but the target
+
+
+def test_system_connects_by_name(model):
+    system = model.system("S")
+    (link,) = system.connections
+    assert (link.source, link.source_port, link.target, link.target_port) == ("A", "y", "B", "y")
+    assert not link.explicit
+
+
+def test_properties(model):
+    p, q = model.properties
+    assert isinstance(p.predicate, And) and isinstance(p.predicate.operands[0], Or)
+    assert isinstance(p.predicate.operands[0].operands[1], Not)
+    assert p.horizon == 2.0 and p.step is None
+    assert isinstance(q.predicate, ModePredicate) and q.predicate.modes == {"m1", "m2"}
+    assert q.within == pytest.approx(0.5)
+
+
+def test_data_files_and_spec_imports(tmp_path):
+    (tmp_path / "data.toml").write_text("K = [[1.0, 2.0], [3.0, 4.0]]\nv = [1.0, 2.0]\n"
+                                        "s = 3\n")
+    (tmp_path / "lib.hhv").write_text('from "data.toml" import K, v, s;\nconst Kv = K * v * s;\n')
+    main = tmp_path / "main.hhv"
+    main.write_text(textwrap.dedent("""\
+        import "lib.hhv";
+        automaton A {
+          state x[2];
+          mode m { flow { der(x) = 2 * Kv; } }
+          initial m { x in point([0; 0]); }
+        }
+    """))
+    model = load(main)
+    flow = model.automaton("A").modes["m"].flows["x"].affine()
+    assert np.array_equal(flow.constant.ravel(), [30.0, 66.0])  # 2 * K v s
+    assert set(model.files) == {main, tmp_path / "lib.hhv"}
