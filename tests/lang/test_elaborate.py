@@ -141,3 +141,17 @@ def test_data_files_and_spec_imports(tmp_path):
     flow = model.automaton("A").modes["m"].flows["x"].affine()
     assert np.array_equal(flow.constant.ravel(), [30.0, 66.0])  # 2 * K v s
     assert set(model.files) == {main, tmp_path / "lib.hhv"}
+
+
+def test_import_root_can_be_widened(tmp_path):
+    from hhv.errors import Code, SpecError
+
+    (tmp_path / "shared.hhv").write_text("const g = 9.81 [m/s^2];\n")
+    project = tmp_path / "project"
+    project.mkdir()
+    main = project / "main.hhv"
+    main.write_text('import "../shared.hhv";\nconst two_g = 2 * g;\n')
+    with pytest.raises(SpecError) as error:
+        load(main)
+    assert error.value.diagnostics[0].code == Code.IMPORT_OUTSIDE_ROOT
+    assert load(main, import_root=tmp_path).root == main
