@@ -361,16 +361,7 @@ class PNot:
     span: Span
 
 
-@dataclass(frozen=True)
-class PMode:
-    """``Component in mode`` or ``Component in {m1, m2}``."""
-
-    component: Ref
-    modes: tuple[Name, ...]
-    span: Span
-
-
-Predicate = PAnd | POr | PNot | PMode | Compare | PortIn | Member
+Predicate = PAnd | POr | PNot | Compare | PortIn | Member
 
 
 @dataclass(frozen=True)

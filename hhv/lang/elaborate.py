@@ -478,6 +478,7 @@ class ExprBuilder:
                 shape = rs if ls == (1, 1) else ls
             elif ls[1] == rs[0]:
                 shape = (ls[0], rs[1])
+                self._size(*shape, node.span)
             else:
                 _fail(Code.DIMENSION_MISMATCH, f"cannot multiply {_dims(ls)} by {_dims(rs)}",
                       node.span)
@@ -500,8 +501,10 @@ class ExprBuilder:
         unit = None
         if left.unit is not None and right.unit is not None:
             unit = left.unit * right.unit.inverse()
-        elif isinstance(right, E.Const):
-            unit = left.unit
+        elif right.unit is None and isinstance(right, E.Const):
+            unit = left.unit  # x / 2 has the unit of x
+        elif left.unit is None and isinstance(left, E.Const) and right.unit is not None:
+            unit = right.unit.inverse()  # 1 / T has the inverse unit of T
         if isinstance(right, E.Const):
             if right.value[0, 0] == 0:
                 _fail(Code.NON_FINITE, "division by zero", node.right.span)
@@ -674,13 +677,16 @@ class Elaborator:
         for name, binding in data.items():
             self.globals.names[name] = binding
             self.exports[name] = binding
+        # names that come from imports and data files: a declaration may not hide them
+        self.imported_spans: dict[str, ast.Span] = {
+            name: binding.span for name, binding in {**imported, **data}.items()}
 
     def report(self, failure: _Fail) -> None:
         if failure.diagnostic is not None:
             self.diagnostics.append(failure.diagnostic)
 
     def run(self) -> None:
-        declared: dict[str, ast.Span] = {}
+        declared: dict[str, ast.Span] = dict(self.imported_spans)
         for item in self.module.items:
             name = getattr(item, "name", None)
             if isinstance(item, (ast.ImportSpec, ast.ImportData)):
@@ -688,9 +694,11 @@ class Elaborator:
             if name is not None and not isinstance(item, ast.PropertyDecl):
                 if name.text in declared:
                     first = declared[name.text]
+                    where = f"line {first.line}" if first.path == name.span.path else \
+                        f"{first.path}:{first.line}"
                     self.diagnostics.append(Diagnostic(
-                        Code.DUPLICATE_NAME, f"'{name.text}' is already declared at line "
-                        f"{first.line}", name.span))
+                        Code.DUPLICATE_NAME, f"'{name.text}' is already declared at {where}",
+                        name.span))
                     continue
                 declared[name.text] = name.span
             if isinstance(item, ast.ConstDecl):
@@ -928,29 +936,43 @@ class Elaborator:
             return Or(tuple(self._predicate(p, scope, system) for p in node.operands))
         if isinstance(node, ast.PNot):
             return Not(self._predicate(node.operand, scope, system))
-        if isinstance(node, ast.PMode):
-            ref = node.component
-            if len(ref.parts) != 1:
-                # 'Comp.port in {...}' parsed as a mode predicate: a port condition
-                port = ConstraintBuilder(self.module, scope)._port(ref)
-                if port is not None:
-                    return ConstraintBuilder(self.module, scope)._condition(
-                        port, node.modes, node.span, negate=False)
-                _fail(Code.WRONG_KIND, "expected a component name before 'in'", ref.span)
-            name = ref.parts[0].text
-            component = next((c for c in system.components if c.name == name), None)
-            if component is None:
-                _fail(Code.UNKNOWN_COMPONENT, f"'{name}' is not a component of system "
-                      f"'{system.name}'", ref.span,
-                      _suggest(name, [c.name for c in system.components]))
-            for mode in node.modes:
-                if mode.text not in component.modes:
-                    _fail(Code.UNKNOWN_MODE, f"'{name}' has no mode '{mode.text}'", mode.span,
-                          _suggest(mode.text, component.modes))
-            return ModePredicate(name, frozenset(m.text for m in node.modes),
-                                 self.module.text_of(node.span), node.span)
+        mode_predicate = self._mode_predicate(node, system)
+        if mode_predicate is not None:
+            return mode_predicate
         atoms = ConstraintBuilder(self.module, scope).atoms(node)
         return atoms[0] if len(atoms) == 1 else And(tuple(atoms))
+
+    def _mode_predicate(self, node, system: System) -> ModePredicate | None:
+        """``Comp in mode`` / ``Comp in {m1, m2}``, parsed as membership; None if not one."""
+        if isinstance(node, ast.Member) and isinstance(node.set, ast.Ref):
+            operand, modes = node.operand, (node.set,)
+        elif isinstance(node, ast.PortIn):
+            operand, modes = node.port, None
+        else:
+            return None
+        if not (isinstance(operand, ast.Ref) and len(operand.parts) == 1):
+            return None
+        name = operand.parts[0].text
+        component = next((c for c in system.components if c.name == name), None)
+        if component is None:
+            if isinstance(self.globals.lookup(name), AutomatonBinding):
+                _fail(Code.UNKNOWN_COMPONENT, f"'{name}' is not a component of system "
+                      f"'{system.name}'", operand.span,
+                      _suggest(name, [c.name for c in system.components]))
+            return None
+        if modes is None:
+            names = node.values
+        else:
+            ref = modes[0]
+            if len(ref.parts) != 1:
+                _fail(Code.WRONG_KIND, "expected a mode name after 'in'", ref.span)
+            names = ref.parts
+        for mode in names:
+            if mode.text not in component.modes:
+                _fail(Code.UNKNOWN_MODE, f"'{name}' has no mode '{mode.text}'", mode.span,
+                      _suggest(mode.text, component.modes))
+        return ModePredicate(name, frozenset(m.text for m in names),
+                             self.module.text_of(node.span), node.span)
 
 
 class _AutomatonBuilder:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +31,8 @@ from hhv.model.system import Model
 
 #: Deepest chain of imports accepted.
 MAX_IMPORT_DEPTH = 32
+#: Python recursion limit while loading (parse trees of long sums are deep).
+RECURSION_LIMIT = 8_000
 #: Parsed modules by (resolved path, text hash); parsing is pure, so this is safe to share.
 _PARSE_CACHE: dict[tuple[Path, str], ast.Module] = {}
 
@@ -72,7 +75,13 @@ def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
         except UnicodeDecodeError:
             raise UsageError(f"{display}: not UTF-8 text") from None
     session = _Session(root)
-    loaded = session.load_module(display, resolved, text, stack=())
+    # Expression trees are as deep as a sum is long; allow long sums, within MAX_FILE_BYTES.
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, RECURSION_LIMIT))
+    try:
+        loaded = session.load_module(display, resolved, text, stack=())
+    finally:
+        sys.setrecursionlimit(limit)
     if session.diagnostics:
         raise SpecError(session.diagnostics)
     automata, systems, properties, origin = {}, {}, [], {}
@@ -139,11 +148,20 @@ class _Session:
                 child = self._import(display, item, stack)
                 if child is None or child.module is None:
                     incomplete = True
-                else:
-                    for name, binding in child.exports.items():
-                        imported.setdefault(name, binding)
+                    continue
+                for name, binding in child.exports.items():
+                    if name in imported and imported[name] is not binding:
+                        self.diagnostics.append(Diagnostic(
+                            Code.DUPLICATE_NAME, f"'{name}' is declared both in "
+                            f"{imported[name].span.path} and in {binding.span.path}",
+                            item.path.span))
+                    imported.setdefault(name, binding)
             elif isinstance(item, ast.ImportData):
-                data.update(self._import_data(display, item))
+                for name, binding in self._import_data(display, item).items():
+                    if name in data or name in imported:
+                        self.diagnostics.append(Diagnostic(
+                            Code.DUPLICATE_NAME, f"'{name}' is imported twice", binding.span))
+                    data.setdefault(name, binding)
         elaborator = Elaborator(module, imported, data)
         try:
             elaborator.run()
@@ -215,6 +233,10 @@ class _Session:
             self.data[resolved] = Diagnostic(data.code, data.message, data.span)
             return {n.text: Poison(n.span) for n in item.names}
         for name in item.names:
+            if name.text in bindings:
+                self.diagnostics.append(Diagnostic(Code.DUPLICATE_NAME, f"'{name.text}' is "
+                                                   "imported twice", name.span))
+                continue
             value = data_value(data, name.text)
             if isinstance(value, Diagnostic):
                 if value.code == Code.UNKNOWN_NAME:

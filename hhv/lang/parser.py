@@ -409,12 +409,6 @@ class _ToAst(Transformer):
     def p_not(self, meta, children):
         return ast.PNot(children[0], self._s(meta))
 
-    def p_mode(self, meta, children):
-        return ast.PMode(children[0], (children[1],), self._s(meta))
-
-    def p_modes(self, meta, children):
-        return ast.PMode(children[0], children[1], self._s(meta))
-
     # ---- expressions ------------------------------------------------------
     def number(self, meta, children):
         token = children[0]

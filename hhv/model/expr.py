@@ -237,12 +237,19 @@ def _affine(expr: Expr) -> AffineForm | None:
         inner = _affine(expr.operand)
         return None if inner is None else inner.scaled(-np.ones((1, 1)))
     if isinstance(expr, Mul):
-        if isinstance(expr.left, Const):
-            inner = _affine(expr.right)
-            return None if inner is None else inner.scaled(expr.left.value)
-        if isinstance(expr.right, Const) and expr.right.shape == (1, 1):
-            inner = _affine(expr.left)
-            return None if inner is None else inner.scaled(expr.right.value)
+        left, right = expr.left, expr.right
+        if isinstance(left, Const):
+            inner = _affine(right)
+            return None if inner is None else inner.scaled(left.value)
+        if isinstance(right, Const):
+            if right.shape == (1, 1) or left.shape == (1, 1):
+                # e * c, or a scalar e times a constant column c: c @ e
+                inner = _affine(left)
+                return None if inner is None else inner.scaled(right.value)
+            if isinstance(left, Transpose) and expr.shape == (1, 1):
+                # e' * c  =  c' * e  for a column e
+                inner = _affine(left.operand)
+                return None if inner is None else inner.scaled(right.value.T)
         return None
     if isinstance(expr, Div):
         if not isinstance(expr.denominator, Const):

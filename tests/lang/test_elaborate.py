@@ -155,3 +155,75 @@ def test_import_root_can_be_widened(tmp_path):
         load(main)
     assert error.value.diagnostics[0].code == Code.IMPORT_OUTSIDE_ROOT
     assert load(main, import_root=tmp_path).root == main
+
+
+def _load_text(tmp_path, text, name="main.hhv"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return load(path)
+
+
+def test_membership_and_mode_predicates_in_properties(tmp_path):
+    model = _load_text(tmp_path, """\
+        automaton Car { state p[2]; mode m { flow { der(p) = 0; } }
+                        initial m { p in point([0; 0]); } }
+        automaton Clock { state t [s]; mode n { flow { der(t) = 1; } }
+                          initial n { t in point(0); } }
+        system W = Car || Clock;
+        property a on W: always Car.p in box([-1; -3], [200; 3]);
+        property b on W: always Car in m and not Clock in {n};
+    """)
+    a, b = model.properties
+    assert isinstance(a.predicate, SetMembership)
+    assert isinstance(b.predicate.operands[0], ModePredicate)
+    assert b.predicate.operands[1].operand.modes == {"n"}
+
+
+def test_affine_forms_with_the_constant_on_the_right():
+    from hhv.model import expr as E
+
+    t = E.Var((1, 1), None, "t", E.VarKind.STATE, 1, 0)
+    z = E.Var((2, 1), None, "z", E.VarKind.STATE, 2, None)
+    column = E.Const((2, 1), None, [[1.0], [2.0]])
+    scaled = E.affine_form(E.Mul((2, 1), None, t, column))
+    assert np.array_equal(scaled.coefficient("t", 1), [[1.0], [2.0]])
+    dot = E.affine_form(E.Mul((1, 1), None, E.Transpose((1, 2), None, z), column))
+    assert np.array_equal(dot.coefficient("z", 2), [[1.0, 2.0]])
+
+
+def test_inverse_unit_of_a_quotient_is_checked(tmp_path):
+    from hhv.errors import Code, SpecError
+
+    with pytest.raises(SpecError) as error:
+        _load_text(tmp_path, "const T = 2 [s];\nconst f = 1 / T + 1 [m];\n")
+    assert error.value.diagnostics[0].code == Code.UNIT_MISMATCH
+    assert "1/s" in error.value.diagnostics[0].message
+
+
+@pytest.mark.parametrize("files, text", [
+    ({"a.hhv": "const g = 1;\n", "b.hhv": "const g = 2;\n"},
+     'import "a.hhv";\nimport "b.hhv";\n'),
+    ({"m.toml": "k = 1\n"}, 'from "m.toml" import k;\nconst k = 2;\n'),
+    ({"m.toml": "k = 1\n"}, 'from "m.toml" import k, k;\n'),
+])
+def test_name_clashes_are_errors(tmp_path, files, text):
+    from hhv.errors import Code, SpecError
+
+    for name, content in files.items():
+        (tmp_path / name).write_text(content)
+    with pytest.raises(SpecError) as error:
+        _load_text(tmp_path, text)
+    assert [d.code for d in error.value.diagnostics] == [Code.DUPLICATE_NAME]
+
+
+def test_a_huge_product_is_refused_before_it_is_computed(tmp_path):
+    from hhv.errors import Code, SpecError
+
+    with pytest.raises(SpecError) as error:
+        _load_text(tmp_path, "const a = ones(100000, 1) * ones(1, 100000);\n")
+    assert error.value.diagnostics[0].code == Code.TOO_LARGE
+
+
+def test_long_sums_load(tmp_path):
+    model = _load_text(tmp_path, "const a = " + "1 + " * 1000 + "1;\n")
+    assert model.automata == ()
