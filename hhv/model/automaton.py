@@ -251,7 +251,3 @@ class HybridAutomaton:
 
     def state(self, name: str) -> StateVector:
         return next(s for s in self.states if s.name == name)
-
-    @property
-    def state_dim(self) -> int:
-        return sum(s.dim for s in self.states)

@@ -139,10 +139,6 @@ def variables(expr: Expr) -> set[str]:
     return found
 
 
-def is_constant(expr: Expr) -> bool:
-    return isinstance(expr, Const)
-
-
 def evaluate(expr: Expr, values: dict[str, np.ndarray]) -> np.ndarray:
     """Value of ``expr`` with each vector variable taken from ``values`` (SI units)."""
     if isinstance(expr, Const):
