@@ -69,10 +69,10 @@ def _write(text: str, output: str | None) -> None:
         raise
 
 
-def _print_diagnostics(error: SpecError) -> None:
-    for diagnostic in error.diagnostics:
+def _print_diagnostics(diagnostics) -> None:
+    for diagnostic in diagnostics:
         sys.stderr.write(render(diagnostic) + "\n")
-    count = len(error.diagnostics)
+    count = len(diagnostics)
     sys.stderr.write(f"{count} error{'s' if count != 1 else ''}\n")
 
 
@@ -88,10 +88,7 @@ def _check(args) -> int:
     report = check_paths(args.paths, import_root=root)
     for result in report.results:
         if result.diagnostics:
-            try:
-                load(result.file, import_root=root)
-            except SpecError as error:
-                _print_diagnostics(error)
+            _print_diagnostics(result.diagnostics)
     text = dumps(report_json(report)) if args.format == "json" else report_text(report)
     _write(text, args.output)
     return report.exit_code(allow_unknown=args.allow_unknown)
@@ -104,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             return _show(args)
         return _check(args)
     except SpecError as error:
-        _print_diagnostics(error)
+        _print_diagnostics(error.diagnostics)
         return EXIT_INVALID
     except UsageError as error:
         sys.stderr.write(f"hhv: error: {error}\n")

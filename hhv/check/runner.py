@@ -60,12 +60,9 @@ def check_file(path: Path, import_root: Path | None = None) -> list[Result]:
         message = f"{first.span.path}:{first.span.line}:{first.span.column}: {first.message}"
         if count > 1:
             message += f" (and {count - 1} more)"
-        diagnostics = tuple({
-            "code": d.code.value, "path": str(d.span.path), "line": d.span.line,
-            "column": d.span.column, "message": d.message,
-        } for d in error.diagnostics)
         return [Result(str(path), None, None, Verdict.ERROR, "elaboration",
-                       time.perf_counter() - start, message, diagnostics=diagnostics)]
+                       time.perf_counter() - start, message,
+                       diagnostics=tuple(error.diagnostics))]
     results = []
     for prop in model.own_properties():
         analysis = ANALYSES.get(prop.kind)

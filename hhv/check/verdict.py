@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
+from hhv.errors import Diagnostic
+
 
 class Verdict(str, Enum):
     """The outcome for one property.
@@ -34,7 +36,7 @@ class Result:
     message: str
     margin: float | None = None
     witness: Any = None
-    diagnostics: tuple[dict, ...] = ()
+    diagnostics: tuple[Diagnostic, ...] = ()  # why the spec is invalid (verdict error)
 
     def as_json(self) -> dict:
         data = {
@@ -44,7 +46,10 @@ class Result:
             "message": self.message, "witness": self.witness,
         }
         if self.diagnostics:
-            data["diagnostics"] = list(self.diagnostics)
+            data["diagnostics"] = [{
+                "code": d.code.value, "path": str(d.span.path), "line": d.span.line,
+                "column": d.span.column, "message": d.message,
+            } for d in self.diagnostics]
         return data
 
 

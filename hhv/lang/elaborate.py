@@ -1399,7 +1399,7 @@ class _AutomatonBuilder:
             if any(v in self.disturbances for v in E.variables(value)):
                 _fail(Code.WRONG_KIND, "a reset may not read a disturbance", eq.value.span)
             if len(eq.target.parts) == 1:
-                shape = (state.dim, 1)
+                shape, unit = (state.dim, 1), _common(state.units)
                 if name in whole or name in parts:
                     _fail(Code.DUPLICATE_NAME, f"'{name}' is reset twice", eq.target.span)
             else:
@@ -1407,8 +1407,8 @@ class _AutomatonBuilder:
                 if len(eq.target.parts) > 2 or component not in state.components:
                     _fail(Code.UNKNOWN_NAME, f"'{state.name}' has no component '{component}'",
                           eq.target.span)
-                shape = (1, 1)
                 index = state.components.index(component)
+                shape, unit = (1, 1), state.units[index]
                 if name in whole or index in parts.get(name, {}):
                     _fail(Code.DUPLICATE_NAME, f"'{eq.target.text}' is reset twice",
                           eq.target.span)
@@ -1420,9 +1420,6 @@ class _AutomatonBuilder:
                       f"value is {_dims(value.shape)}", eq.value.span)
             if E.affine_form(value) is None:
                 _fail(Code.NOT_LINEAR, "resets must be affine", eq.value.span)
-            unit = _common(state.units) if shape != (1, 1) else \
-                state.units[state.components.index(eq.target.parts[-1].text)] \
-                if len(eq.target.parts) == 2 else _common(state.units)
             _check_units(unit, value.unit, eq.span, f"reset of '{eq.target.text}'")
             if len(eq.target.parts) == 1:
                 whole[name] = value

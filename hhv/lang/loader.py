@@ -79,7 +79,7 @@ def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, RECURSION_LIMIT))
     try:
-        loaded = session.load_module(display, resolved, text, stack=())
+        session.load_module(display, resolved, text, stack=())
     finally:
         sys.setrecursionlimit(limit)
     if session.diagnostics:
@@ -96,7 +96,6 @@ def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
                 systems.setdefault(name, binding.system)
                 origin.setdefault(name, item.module.path)
         properties.extend(item.elaborator.properties)
-    del loaded
     return Model(root=display, automata=tuple(automata.values()), systems=tuple(systems.values()),
                  properties=tuple(properties), origin=origin,
                  files=tuple(item.module.path for item in session.done.values() if item.module))
