@@ -15,6 +15,8 @@ from pathlib import Path
 from hhv import __version__
 from hhv.check import check_paths
 from hhv.check.verdict import EXIT_INTERNAL, EXIT_INVALID
+from hhv.compose.export import product_dot, product_json
+from hhv.compose.product import compose, full_product
 from hhv.errors import SpecError, UsageError, render
 from hhv.lang.loader import load
 from hhv.report import dumps, model_json, model_text, report_json, report_text
@@ -40,6 +42,25 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("-o", "--output", help="write to this file instead of standard output")
     show.add_argument("--import-root", help="folder imports may not leave "
                       "(default: the folder of FILE)")
+
+    compose = commands.add_parser("compose", help="build the product of a system "
+                                  "(Definition 3.2) as Graphviz DOT or JSON")
+    compose.add_argument("file")
+    compose.add_argument("--system", help="the system to compose (default: the only one, "
+                         "or the last one FILE declares)")
+    compose.add_argument("--format", choices=("dot", "json"), default="dot")
+    compose.add_argument("-o", "--output", help="write to this file instead of standard output")
+    compose.add_argument("--import-root", help="folder imports may not leave "
+                         "(default: the folder of FILE)")
+    compose.add_argument("--explain", action="store_true",
+                         help="list every dropped mode and edge with its reason (on standard "
+                         "error; in JSON always)")
+    compose.add_argument("--no-prune", action="store_true",
+                         help="build the full product: every tuple of modes and edges, "
+                         "nothing checked")
+    compose.add_argument("--keep-transient", action="store_true",
+                         help="keep the zero-duration product modes instead of joining the "
+                         "edges through them")
 
     check = commands.add_parser("check", help="check the properties of spec files")
     check.add_argument("paths", nargs="+", metavar="PATH")
@@ -83,6 +104,40 @@ def _show(args) -> int:
     return 0
 
 
+def _compose(args) -> int:
+    model = load(args.file, import_root=args.import_root)
+    system = _pick_system(model, args.system)
+    if args.no_prune:
+        product = full_product(system)
+    else:
+        product = compose(system, explain=True, collapse=not args.keep_transient)
+    if args.explain:
+        for dropped in product.dropped:
+            sys.stderr.write(f"dropped {dropped.kind} {dropped.item}: {dropped.reason}\n")
+        for note in product.notes:
+            sys.stderr.write(f"note: {note}\n")
+        sys.stderr.write(f"{len(product.modes)} modes and {len(product.edges)} edges kept; "
+                         f"{product.dropped_counts['mode']} modes and "
+                         f"{product.dropped_counts['edge']} edges dropped; full product "
+                         f"{product.full_size} modes\n")
+    text = dumps(product_json(product)) if args.format == "json" else product_dot(product)
+    _write(text, args.output)
+    return 0
+
+
+def _pick_system(model, name: str | None):
+    own = [s for s in model.systems if s.span.path == model.root] or list(model.systems)
+    if name is not None:
+        found = next((s for s in model.systems if s.name == name), None)
+        if found is None:
+            known = ", ".join(s.name for s in model.systems) or "none"
+            raise UsageError(f"{model.root}: no system '{name}' (systems: {known})")
+        return found
+    if not own:
+        raise UsageError(f"{model.root}: declares no system to compose")
+    return own[-1]
+
+
 def _check(args) -> int:
     root = Path(args.import_root) if args.import_root else None
     report = check_paths(args.paths, import_root=root)
@@ -99,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "show":
             return _show(args)
+        if args.command == "compose":
+            return _compose(args)
         return _check(args)
     except SpecError as error:
         _print_diagnostics(error.diagnostics)

@@ -57,16 +57,24 @@ class Code(str, Enum):
     MISSING_OUTPUT = "HHV034"
     BAD_OPTION = "HHV035"
     NOT_CONSTANT = "HHV036"
+    NOT_COMPOSABLE = "HHV037"
+    READS_OWN_OUTPUT = "HHV038"
+    BAD_TEMPORAL = "HHV039"
 
 
 @dataclass(frozen=True)
 class Diagnostic:
-    """One error in a spec: code, message, where, and an optional hint."""
+    """One error in a spec: code, message, where, an optional hint, and notes.
+
+    ``notes`` are (message, span) pairs that point at related declarations,
+    such as the other side of a name clash.
+    """
 
     code: Code
     message: str
     span: Span
     hint: str | None = None
+    notes: tuple[tuple[str, Span], ...] = ()
 
     def sort_key(self) -> tuple:
         return (str(self.span.path), self.span.line, self.span.column, self.code.value)
@@ -104,26 +112,35 @@ def render(diagnostic: Diagnostic, source: str | None = None) -> str:
         The text of the file; read from ``diagnostic.span.path`` when omitted.
     """
     span = diagnostic.span
-    head = f"{_location(span)}: error[{diagnostic.code.value}]: {diagnostic.message}"
-    lines = [head]
-    text = source if source is not None else _read_quietly(span.path)
-    if text is not None:
-        source_lines = text.splitlines()
-        if 1 <= span.line <= len(source_lines):
-            line_text = source_lines[span.line - 1].expandtabs(1)
-            if len(line_text) > 200:
-                line_text = line_text[:200] + " ..."
-            gutter = f"{span.line:5d} | "
-            width = 1
-            if span.end_line == span.line and span.end_column > span.column:
-                width = span.end_column - span.column
-            width = max(1, min(width, max(1, len(line_text) - span.column + 1)))
-            caret = " " * (span.column - 1) + "^" + "~" * (width - 1)
-            lines.append(gutter + line_text)
-            lines.append(" " * (len(gutter) - 2) + "| " + caret)
+    lines = [f"{_location(span)}: error[{diagnostic.code.value}]: {diagnostic.message}"]
+    lines.extend(_excerpt(span, source if source is not None else _read_quietly(span.path)))
+    for message, note_span in diagnostic.notes:
+        lines.append(f"{_location(note_span)}: note: {message}")
+        text = source if source is not None and note_span.path == span.path \
+            else _read_quietly(note_span.path)
+        lines.extend(_excerpt(note_span, text))
     if diagnostic.hint:
         lines.append(f"      = hint: {diagnostic.hint}")
     return "\n".join(lines)
+
+
+def _excerpt(span: Span, text: str | None) -> list[str]:
+    """The source line of ``span`` and a caret line under it (none if unreadable)."""
+    if text is None:
+        return []
+    source_lines = text.splitlines()
+    if not 1 <= span.line <= len(source_lines):
+        return []
+    line_text = source_lines[span.line - 1].expandtabs(1)
+    if len(line_text) > 200:
+        line_text = line_text[:200] + " ..."
+    gutter = f"{span.line:5d} | "
+    width = 1
+    if span.end_line == span.line and span.end_column > span.column:
+        width = span.end_column - span.column
+    width = max(1, min(width, max(1, len(line_text) - span.column + 1)))
+    caret = " " * (span.column - 1) + "^" + "~" * (width - 1)
+    return [gutter + line_text, " " * (len(gutter) - 2) + "| " + caret]
 
 
 def _read_quietly(path: Path) -> str | None:

@@ -20,20 +20,27 @@ def test_version():
     assert out.returncode == 0 and out.stdout.strip() == f"hhv {hhv.__version__}"
 
 
-def test_check_bundled_specs_reports_unknown_not_proved(specs_dir):
+def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
     out = run("check", "--format", "json", specs_dir.parent)
-    assert out.returncode == 3, out.stderr
+    assert out.returncode == 3, out.stderr  # unknowns remain: state properties
     report = json.loads(out.stdout)
     assert report["hhv_version"] == hhv.__version__
     assert set(report["summary"]) == {"proved", "violated", "unknown", "error"}
-    assert report["summary"]["proved"] == 0 and report["summary"]["error"] == 0
-    assert report["summary"]["unknown"] == len(report["results"]) > 0
+    assert report["summary"]["error"] == 0 and report["summary"]["violated"] == 0
     keys = {"file", "system", "property", "verdict", "method", "time_s", "margin", "message",
             "witness"}
     for result in report["results"]:
         assert keys <= set(result)
-        assert result["verdict"] == "unknown"
-        assert "not supported yet" in result["message"]
+        if result["method"] == "none":
+            assert result["verdict"] == "unknown"
+            assert "not supported yet" in result["message"]
+        else:
+            assert result["method"].startswith("untimed product")
+            assert "untimed abstraction" in result["message"]
+    verdicts = {(r["system"], r["property"]): r["verdict"] for r in report["results"]}
+    assert verdicts[("Mission", "task_order")] == "proved"
+    assert verdicts[("Mission", "tasks_reachable")] == "unknown"  # needs timing
+    assert verdicts[("Formation", "consistent")] == "proved"
 
 
 def test_allow_unknown_exits_zero(specs_dir):
@@ -44,7 +51,7 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     target = tmp_path / "report.json"
     out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
     assert out.returncode == 3 and out.stdout == ""
-    assert json.loads(target.read_text())["summary"]["unknown"] == 6
+    assert json.loads(target.read_text())["summary"]["unknown"] == 7
 
 
 def test_show_text_lists_the_tuple(specs_dir):

@@ -365,6 +365,52 @@ Predicate = PAnd | POr | PNot | Compare | PortIn | Member
 
 
 @dataclass(frozen=True)
+class CtlAtom:
+    predicate: Predicate
+    span: Span
+
+
+@dataclass(frozen=True)
+class CtlNot:
+    operand: "Ctl"
+    span: Span
+
+
+@dataclass(frozen=True)
+class CtlAnd:
+    operands: tuple["Ctl", ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class CtlOr:
+    operands: tuple["Ctl", ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class CtlTemporal:
+    """``EF f``, ``AF f``, ``AG f`` or ``EG f``."""
+
+    operator: str
+    operand: "Ctl"
+    span: Span
+
+
+@dataclass(frozen=True)
+class CtlUntil:
+    """``E[ f U g ]`` or ``A[ f U g ]``."""
+
+    quantifier: str
+    left: "Ctl"
+    right: "Ctl"
+    span: Span
+
+
+Ctl = CtlAtom | CtlNot | CtlAnd | CtlOr | CtlTemporal | CtlUntil
+
+
+@dataclass(frozen=True)
 class Option:
     name: Name
     value: Expr
@@ -374,11 +420,12 @@ class Option:
 class PropertyDecl:
     name: Name
     system: Name
-    kind: str  # "always" | "never" | "eventually"
-    predicate: Predicate
+    kind: str  # "always" | "never" | "eventually" | "ctl" | "deadlock_free" | "entering"
+    predicate: Predicate | Ctl | None   # None: deadlock_free with no exception
     within: Expr | None
     options: tuple[Option, ...]
     span: Span
+    events: tuple[Name, ...] = ()       # entering ... requires {events}
 
 
 Item = ImportSpec | ImportData | ConstDecl | AutomatonDecl | SystemDecl | PropertyDecl

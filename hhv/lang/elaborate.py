@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hhv.compose.composability import composability_violations
 from hhv.errors import Code, Diagnostic
 from hhv.lang import ast
 from hhv.model import expr as E
@@ -30,7 +31,19 @@ from hhv.model.automaton import (
     SignalPort,
     StateVector,
 )
-from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKind
+from hhv.model.property import (
+    And,
+    CtlAnd,
+    CtlNot,
+    CtlOr,
+    CtlTemporal,
+    CtlUntil,
+    ModePredicate,
+    Not,
+    Or,
+    Property,
+    PropertyKind,
+)
 from hhv.model.system import Connection, System
 from hhv.model.units import KNOWN, SECOND, Unit, unit_from_factors
 from hhv.sets import Box, ConvexSet, Ellipsoid, Point, Zonotope
@@ -831,6 +844,8 @@ class Elaborator:
                         source, output, target, port, {}, explicit=False, span=item.name.span))
                 except _Fail as failure:
                     self.report(failure)
+        self.diagnostics.extend(composability_violations(tuple(components),
+                                                         tuple(connections)))
         if len(self.diagnostics) > errors_before:
             return Poison(item.span)
         return SystemBinding(System(item.name.text, tuple(components), tuple(connections),
@@ -902,7 +917,16 @@ class Elaborator:
         system = binding.system
         scope = Scope({c.name: AutomatonBinding(c, c.span) for c in system.components},
                       parent=self.globals)
-        predicate = self._predicate(item.predicate, scope, system)
+        events: tuple[str, ...] = ()
+        if item.kind == "ctl":
+            predicate = self._ctl(item.predicate, scope, system)
+        elif item.predicate is None:
+            predicate = None
+        elif item.kind in ("deadlock_free", "entering"):
+            predicate = self._mode_formula(item.predicate, scope, system)
+            events = self._external_events(item.events, system)
+        else:
+            predicate = self._predicate(item.predicate, scope, system)
         constants = ExprBuilder(self.globals, allow_variables=False)
         within = None
         if item.within is not None:
@@ -918,7 +942,47 @@ class Elaborator:
             options[option.name.text] = self._time(constants, option.value, option.name.text)
         return Property(item.name.text, system.name, PropertyKind(item.kind), predicate,
                         self.module.text_of(item.span), within, options.get("horizon"),
-                        options.get("step"), item.span)
+                        options.get("step"), item.span, events)
+
+    def _ctl(self, node, scope: Scope, system: System):
+        if isinstance(node, ast.CtlNot):
+            return CtlNot(self._ctl(node.operand, scope, system))
+        if isinstance(node, ast.CtlAnd):
+            return CtlAnd(tuple(self._ctl(p, scope, system) for p in node.operands))
+        if isinstance(node, ast.CtlOr):
+            return CtlOr(tuple(self._ctl(p, scope, system) for p in node.operands))
+        if isinstance(node, ast.CtlTemporal):
+            return CtlTemporal(node.operator, self._ctl(node.operand, scope, system))
+        if isinstance(node, ast.CtlUntil):
+            return CtlUntil(node.quantifier, self._ctl(node.left, scope, system),
+                            self._ctl(node.right, scope, system))
+        return self._mode_formula(node.predicate, scope, system)
+
+    def _mode_formula(self, node, scope: Scope, system: System):
+        """A predicate whose atoms must all be mode predicates (``Comp in mode``)."""
+        predicate = self._predicate(node, scope, system)
+        stack = [predicate]
+        while stack:
+            part = stack.pop()
+            if isinstance(part, (And, Or)):
+                stack.extend(part.operands)
+            elif isinstance(part, Not):
+                stack.append(part.operand)
+            elif not isinstance(part, ModePredicate):
+                _fail(Code.BAD_TEMPORAL, "this property is checked on the product's modes, so "
+                      "its atoms are mode predicates such as 'Comp in mode'", part.span
+                      if hasattr(part, "span") else node.span,
+                      hint="constraints on continuous states go in 'always', 'never' or "
+                      "'eventually' properties")
+        return predicate
+
+    def _external_events(self, names, system: System) -> tuple[str, ...]:
+        known = {v for c in system.components for p in c.event_inputs for v in p.values}
+        for name in names:
+            if name.text not in known:
+                _fail(Code.UNKNOWN_EVENT, f"no component of '{system.name}' has an input "
+                      f"event '{name.text}'", name.span, _suggest(name.text, sorted(known)))
+        return tuple(n.text for n in names)
 
     def _time(self, builder: ExprBuilder, node: ast.Expr, what: str) -> float:
         value = builder.build(node)
@@ -1159,8 +1223,12 @@ class _AutomatonBuilder:
         if value.shape != (port.dim, 1):
             _fail(Code.DIMENSION_MISMATCH, f"output '{port.name}' has dimension {port.dim}, "
                   f"the value is {_dims(value.shape)}", node.span)
-        if any(v in self.disturbances for v in E.variables(value)):
-            _fail(Code.WRONG_KIND, "an output map h(v, x) may not read a disturbance", node.span)
+        read = sorted(v for v in E.variables(value) if v not in self.states)
+        if read:
+            _fail(Code.WRONG_KIND, f"an output map h(v, x) reads only states; this one reads "
+                  f"'{read[0]}'", node.span,
+                  hint="outputs depend on the mode and the state (Definition 3.2), which "
+                  "rules out algebraic loops")
         _check_units(_common(port.units), value.unit, node.span, f"output '{port.name}'")
         return value
 

@@ -384,9 +384,43 @@ class _ToAst(Transformer):
 
     # ---- properties -------------------------------------------------------
     def property(self, meta, children):
-        name, system, (kind, predicate, within), *rest = children
+        name, system, (kind, predicate, within, *events), *rest = children
         options = rest[0] if rest else ()
-        return ast.PropertyDecl(name, system, kind, predicate, within, options, self._s(meta))
+        return ast.PropertyDecl(name, system, kind, predicate, within, options, self._s(meta),
+                                tuple(events[0]) if events else ())
+
+    def ctl(self, meta, children):
+        return ("ctl", children[0], None)
+
+    def deadlock_free(self, meta, children):
+        return ("deadlock_free", None, None)
+
+    def deadlock_free_except(self, meta, children):
+        return ("deadlock_free", children[0], None)
+
+    def entering(self, meta, children):
+        return ("entering", children[0], None, children[1])
+
+    def event_names(self, meta, children):
+        return tuple(children)
+
+    def c_or(self, meta, children):
+        return children[0] if len(children) == 1 else ast.CtlOr(tuple(children), self._s(meta))
+
+    def c_and(self, meta, children):
+        return children[0] if len(children) == 1 else ast.CtlAnd(tuple(children), self._s(meta))
+
+    def c_not(self, meta, children):
+        return ast.CtlNot(children[0], self._s(meta))
+
+    def c_temporal(self, meta, children):
+        return ast.CtlTemporal(str(children[0]), children[1], self._s(meta))
+
+    def c_until(self, meta, children):
+        return ast.CtlUntil(str(children[0]), children[1], children[2], self._s(meta))
+
+    def c_atom(self, meta, children):
+        return ast.CtlAtom(children[0], self._s(meta))
 
     def always(self, meta, children):
         return ("always", children[0], None)

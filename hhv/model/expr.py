@@ -17,7 +17,9 @@ products of non-constant factors, so later analyses can enclose them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from dataclasses import replace as replace_fields
 from enum import Enum
+from typing import Callable
 
 import numpy as np
 
@@ -137,6 +139,42 @@ def variables(expr: Expr) -> set[str]:
             found.add(node.name)
         stack.extend(children(node))
     return found
+
+
+def substitute(expr: Expr, replace: Callable[[Var], Expr | None]) -> Expr:
+    """``expr`` with each vector variable ``v`` replaced by ``replace(v)``.
+
+    ``replace`` receives the variable (its ``index`` ignored) and returns the
+    column expression that stands for the whole vector, or None to keep it.
+    A component ``v[i]`` becomes row i of the replacement. Used by the
+    composition operator to put another component's output map h in place of
+    a connected input, and to qualify names.
+    """
+    if isinstance(expr, Var):
+        whole = replace(expr)
+        if whole is None:
+            return expr
+        if expr.index is None:
+            return whole
+        row = np.zeros((1, expr.dim))
+        row[0, expr.index] = 1.0
+        return Mul((1, 1), expr.unit, Const((1, expr.dim), None, row), whole)
+    if isinstance(expr, Const):
+        return expr
+    if isinstance(expr, Add):
+        return replace_fields(expr, terms=tuple(substitute(t, replace) for t in expr.terms))
+    if isinstance(expr, (Neg, Transpose, Apply)):
+        return replace_fields(expr, operand=substitute(expr.operand, replace))
+    if isinstance(expr, Mul):
+        return replace_fields(expr, left=substitute(expr.left, replace),
+                              right=substitute(expr.right, replace))
+    if isinstance(expr, Div):
+        return replace_fields(expr, numerator=substitute(expr.numerator, replace),
+                              denominator=substitute(expr.denominator, replace))
+    if isinstance(expr, Block):
+        return replace_fields(expr, rows=tuple(tuple(substitute(b, replace) for b in row)
+                                               for row in expr.rows))
+    raise TypeError(f"not an expression: {expr!r}")
 
 
 def evaluate(expr: Expr, values: dict[str, np.ndarray]) -> np.ndarray:

@@ -1,4 +1,10 @@
-"""Properties of a system: safety (always / never) and bounded reachability."""
+"""Properties of a system.
+
+Over states and time: safety (``always`` / ``never``) and bounded reachability
+(``eventually ... within``). Over the product's modes, checked on the untimed
+product graph: a CTL subset (``ctl``), ``deadlock_free`` and ``entering ...
+requires``.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +19,9 @@ class PropertyKind(str, Enum):
     ALWAYS = "always"
     NEVER = "never"
     EVENTUALLY = "eventually"
+    CTL = "ctl"
+    DEADLOCK_FREE = "deadlock_free"
+    ENTERING = "entering"
 
 
 @dataclass(frozen=True)
@@ -45,20 +54,60 @@ class Not:
 StatePredicate = And | Or | Not | ModePredicate | LinearConstraint | SetMembership | DiscreteCondition
 
 
+@dataclass(frozen=True)
+class CtlNot:
+    operand: "CtlFormula"
+
+
+@dataclass(frozen=True)
+class CtlAnd:
+    operands: tuple["CtlFormula", ...]
+
+
+@dataclass(frozen=True)
+class CtlOr:
+    operands: tuple["CtlFormula", ...]
+
+
+@dataclass(frozen=True)
+class CtlTemporal:
+    """``EF f``, ``AF f``, ``AG f`` or ``EG f``."""
+
+    operator: str
+    operand: "CtlFormula"
+
+
+@dataclass(frozen=True)
+class CtlUntil:
+    """``E[ left U right ]`` (quantifier "E") or ``A[ left U right ]`` ("A")."""
+
+    quantifier: str
+    left: "CtlFormula"
+    right: "CtlFormula"
+
+
+#: A CTL formula whose atoms are mode predicates (boolean combinations of them).
+CtlFormula = CtlNot | CtlAnd | CtlOr | CtlTemporal | CtlUntil | ModePredicate | And | Or | Not
+
+
 @dataclass(frozen=True, eq=False)
 class Property:
     """A named property of a system.
 
+    ``predicate`` is the state predicate (always, never, eventually, entering),
+    the formula (ctl) or the exception (deadlock_free, None if there is none).
     ``within`` (s) bounds ``eventually``; ``horizon`` and ``step`` (s) are
     analysis parameters, None when the spec leaves them to the tool.
+    ``events`` are the events of ``entering ... requires``.
     """
 
     name: str
     system: str
     kind: PropertyKind
-    predicate: StatePredicate
+    predicate: StatePredicate | CtlFormula | None
     text: str
     within: float | None
     horizon: float | None
     step: float | None
     span: Span
+    events: tuple[str, ...] = ()

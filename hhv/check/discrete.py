@@ -1,0 +1,477 @@
+"""Discrete properties of a composed system, checked on its untimed product.
+
+The untimed abstraction is the collapsed product (:mod:`hhv.compose.product`)
+with a self-loop on every mode (time may pass there). Every run of the system
+is a path of this graph, but a path need not be a run: guards on clocks and
+states are not checked along it. So the abstraction decides soundly:
+
+* a universal formula (after pushing negations in, only A-quantifiers) that
+  holds on the graph holds on every run: ``proved``;
+* an existential formula (only E-quantifiers) false on the graph is false for
+  the system: ``violated``; the evidence is the exhaustive graph, there is no
+  single run to show;
+* the other outcomes give a path that only *possibly* is a run. It becomes a
+  witness when it can be taken at time 0 (an LP over the initial set, the
+  guards and the invariants on the way finds an initial state): then the
+  verdict is ``proved`` (existential) or ``violated`` (universal) and the
+  witness replays it; otherwise ``unknown``, with the path.
+
+Formulas with both quantifiers are ``unknown``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass
+from functools import lru_cache
+
+from hhv.check.verdict import Result, Verdict
+from hhv.compose.product import (
+    ModeTuple,
+    Product,
+    ProductEdge,
+    compose,
+    enabled_throughout_init,
+    is_frozen,
+    variable_layout,
+    zero_time_run,
+)
+from hhv.model.property import (
+    And,
+    CtlAnd,
+    CtlNot,
+    CtlOr,
+    CtlTemporal,
+    CtlUntil,
+    ModePredicate,
+    Not,
+    Or,
+    Property,
+    PropertyKind,
+)
+from hhv.model.system import Model, System
+from hhv.sets.linear import Emptiness
+
+METHOD = "untimed product"
+
+
+@lru_cache(maxsize=32)
+def _product(system: System) -> Product:
+    return compose(system, explain=False)
+
+
+# ---------------------------------------------------------------------------------------
+# formulas in negation normal form
+
+
+@dataclass(frozen=True)
+class _Op:
+    """A node of a formula in negation normal form.
+
+    ``kind``: "atom" (``atom`` holds), "natom" (it does not), "and", "or", "EF",
+    "AF", "AG", "EG", "EU", "AU", "EW", "AW" (W: weak until, for negated untils).
+    """
+
+    kind: str
+    args: tuple["_Op", ...] = ()
+    atom: object = None
+
+
+_DUAL = {"EF": "AG", "AG": "EF", "AF": "EG", "EG": "AF"}
+
+
+def _nnf(formula, positive: bool = True) -> _Op:
+    if isinstance(formula, (CtlNot, Not)):
+        return _nnf(formula.operand, not positive)
+    if isinstance(formula, (CtlAnd, And, CtlOr, Or)):
+        conjunction = isinstance(formula, (CtlAnd, And))
+        kind = "and" if conjunction == positive else "or"
+        return _Op(kind, tuple(_nnf(f, positive) for f in formula.operands))
+    if isinstance(formula, CtlTemporal):
+        kind = formula.operator if positive else _DUAL[formula.operator]
+        return _Op(kind, (_nnf(formula.operand, positive),))
+    if isinstance(formula, CtlUntil):
+        left, right = formula.left, formula.right
+        if positive:
+            return _Op(formula.quantifier + "U", (_nnf(left), _nnf(right)))
+        # not E[f U g] = A[not g W (not f and not g)]; not A[f U g] = E[not g W (...)]
+        other = "A" if formula.quantifier == "E" else "E"
+        stop = _Op("and", (_nnf(left, False), _nnf(right, False)))
+        return _Op(other + "W", (_nnf(right, False), stop))
+    if isinstance(formula, ModePredicate):
+        return _Op("atom" if positive else "natom", atom=formula)
+    raise TypeError(f"not a formula over modes: {formula!r}")
+
+
+def _quantifiers(op: _Op) -> set[str]:
+    found = {op.kind[0]} if op.kind[0] in "EA" else set()
+    for arg in op.args:
+        found |= _quantifiers(arg)
+    return found
+
+
+def _text(op: _Op) -> str:
+    if op.kind == "atom":
+        return op.atom.text
+    if op.kind == "natom":
+        return f"not ({op.atom.text})"
+    if op.kind in ("and", "or"):
+        return "(" + f" {op.kind} ".join(_text(a) for a in op.args) + ")"
+    if len(op.args) == 1:
+        return f"{op.kind} {_text(op.args[0])}"
+    return f"{op.kind[0]}[{_text(op.args[0])} {op.kind[1]} {_text(op.args[1])}]"
+
+
+# ---------------------------------------------------------------------------------------
+# the Kripke structure and the labelling algorithm
+
+
+class _Kripke:
+    """Modes of the collapsed product; successors include the mode itself (time)."""
+
+    def __init__(self, product: Product):
+        self.product = product
+        self.nodes = list(product.modes)
+        self.index = {name: i for i, name in enumerate(product.components)}
+        self.succ: dict[ModeTuple, set[ModeTuple]] = {m: {m} for m in self.nodes}
+        self.pred: dict[ModeTuple, set[ModeTuple]] = {m: {m} for m in self.nodes}
+        self.edges: dict[tuple[ModeTuple, ModeTuple], list[ProductEdge]] = {}
+        for edge in product.edges:
+            self.succ[edge.source].add(edge.target)
+            self.pred[edge.target].add(edge.source)
+            self.edges.setdefault((edge.source, edge.target), []).append(edge)
+
+    def holds(self, predicate, mode: ModeTuple) -> bool:
+        if isinstance(predicate, ModePredicate):
+            return mode[self.index[predicate.component]] in predicate.modes
+        if isinstance(predicate, And):
+            return all(self.holds(p, mode) for p in predicate.operands)
+        if isinstance(predicate, Or):
+            return any(self.holds(p, mode) for p in predicate.operands)
+        if isinstance(predicate, Not):
+            return not self.holds(predicate.operand, mode)
+        raise TypeError(f"not a mode predicate: {predicate!r}")
+
+    def sat(self, op: _Op) -> set[ModeTuple]:
+        every = set(self.nodes)
+        if op.kind == "atom":
+            return {m for m in self.nodes if self.holds(op.atom, m)}
+        if op.kind == "natom":
+            return {m for m in self.nodes if not self.holds(op.atom, m)}
+        sets = [self.sat(a) for a in op.args]
+        if op.kind == "and":
+            return set.intersection(*sets)
+        if op.kind == "or":
+            return set.union(*sets)
+        if op.kind == "EF":
+            return self._eu(every, sets[0])
+        if op.kind == "EU":
+            return self._eu(sets[0], sets[1])
+        if op.kind == "EG":
+            return self._eg(sets[0])
+        if op.kind == "EW":
+            return self._eu(sets[0], sets[1]) | self._eg(sets[0])
+        if op.kind == "AF":
+            return self._au(every, sets[0])
+        if op.kind == "AU":
+            return self._au(sets[0], sets[1])
+        if op.kind == "AG":
+            return every - self._eu(every, every - sets[0])
+        if op.kind == "AW":  # A[f W g] = not E[not g U (not f and not g)]
+            return every - self._eu(every - sets[1], (every - sets[0]) - sets[1])
+        raise ValueError(op.kind)
+
+    def _eu(self, left: set, right: set) -> set:
+        found = set(right)
+        queue = deque(right)
+        while queue:
+            mode = queue.popleft()
+            for before in self.pred[mode]:
+                if before not in found and before in left:
+                    found.add(before)
+                    queue.append(before)
+        return found
+
+    def _eg(self, inside: set) -> set:
+        found = set(inside)
+        changed = True
+        while changed:
+            changed = False
+            for mode in list(found):
+                if not (self.succ[mode] & found):
+                    found.discard(mode)
+                    changed = True
+        return found
+
+    def _au(self, left: set, right: set) -> set:
+        found = set(right)
+        changed = True
+        while changed:
+            changed = False
+            for mode in self.nodes:
+                if mode not in found and mode in left and self.succ[mode] <= found:
+                    found.add(mode)
+                    changed = True
+        return found
+
+    def path(self, start: ModeTuple, through: set, goal: set) -> list[ModeTuple] | None:
+        """A shortest path from ``start`` to ``goal`` whose other modes are in ``through``."""
+        parent = {start: None}
+        queue = deque([start])
+        while queue:
+            mode = queue.popleft()
+            if mode in goal:
+                path = []
+                while mode is not None:
+                    path.append(mode)
+                    mode = parent[mode]
+                return path[::-1]
+            if mode not in through:
+                continue
+            for after in sorted(self.succ[mode] - {mode}):
+                if after not in parent:
+                    parent[after] = mode
+                    queue.append(after)
+        return None
+
+    def witness(self, op: _Op, mode: ModeTuple) -> list[list[ModeTuple]] | None:
+        """Paths from ``mode`` showing an existential ``op`` holds there; None when it
+        needs a run that stays in a mode forever (not a finite witness)."""
+        every = set(self.nodes)
+        if op.kind in ("atom", "natom"):
+            return [[mode]]
+        if op.kind == "and":
+            paths = []
+            for arg in op.args:
+                part = self.witness(arg, mode)
+                if part is None:
+                    return None
+                paths.extend(part)
+            return paths
+        if op.kind == "or":
+            arg = next(a for a in op.args if mode in self.sat(a))
+            return self.witness(arg, mode)
+        if op.kind in ("EF", "EU", "EW"):
+            through = every if op.kind == "EF" else self.sat(op.args[0])
+            goal = self.sat(op.args[-1])
+            if op.kind == "EW" and mode not in self._eu(through, goal):
+                return None  # holds by staying in op.args[0] forever
+            path = self.path(mode, through, goal)
+            rest = self.witness(op.args[-1], path[-1])
+            if rest is None:
+                return None
+            return [path[:-1] + rest[0]] + [path[:-1] + p for p in rest[1:]]
+        return None  # EG: a run that stays forever
+
+
+def _edges_along(kripke: _Kripke, path: list[ModeTuple]) -> list[ProductEdge]:
+    """An edge for each step of ``path``: a must edge if there is one, else the first."""
+    chosen = []
+    for source, target in zip(path, path[1:]):
+        candidates = kripke.edges[(source, target)]
+        chosen.append(next((e for e in candidates if e.must), candidates[0]))
+    return chosen
+
+
+def _replay(system: System, product: Product, kripke: _Kripke,
+            path: list[ModeTuple]) -> dict | None:
+    """The zero-time run that takes ``path``, as a witness, or None if none is found."""
+    raw_initial, chain = product.initial_chains[path[0]]
+    edges = list(chain) + _edges_along(kripke, path)
+    decision = zero_time_run(system, raw_initial, edges)
+    if decision.status is not Emptiness.NONEMPTY:
+        return None
+    layout = variable_layout(system)
+    point, offset, state = decision.point, 0, {}
+    for name, dim in layout.items():
+        state[name] = [float(v) for v in point[offset:offset + dim]]
+        offset += dim
+    components = product.components
+    steps = [{"time_s": 0.0,
+              "from": dict(zip(components, step.source)),
+              "to": dict(zip(components, step.target)),
+              "moves": [m.text for m in step.moves],
+              "events": list(step.events)}
+             for edge in edges for step in (edge.chain or (edge,))]
+    return {"kind": "zero-time run", "initial_mode": dict(zip(components, raw_initial)),
+            "initial_values": state, "steps": steps}
+
+
+def _enabled_at_start(system: System, product: Product, kripke: _Kripke, mode: ModeTuple,
+                      edges: list[ProductEdge]) -> bool:
+    """For an initial mode that nothing enters and where every state is constant: is one
+    of ``edges`` enabled from every initial state? (Its states are then exactly Init's.)"""
+    if mode not in product.initial or kripke.pred[mode] != {mode}:
+        return False
+    raw_initial, chain = product.initial_chains[mode]
+    if chain or not is_frozen(system, mode):
+        return False
+    return any(enabled_throughout_init(system, raw_initial, [e]) for e in edges)
+
+
+def _path_json(product: Product, path: list[ModeTuple]) -> list[dict]:
+    return [dict(zip(product.components, mode)) for mode in path]
+
+
+def _labels(path: list[ModeTuple]) -> str:
+    return " -> ".join("(" + ", ".join(m) + ")" for m in path)
+
+
+# ---------------------------------------------------------------------------------------
+# the analyses
+
+
+def _result(model: Model, prop: Property, verdict: Verdict, start: float, message: str,
+            witness=None, method: str = METHOD) -> Result:
+    return Result(str(model.root), prop.system, prop.name, verdict, method,
+                  time.perf_counter() - start, message, None, witness)
+
+
+def _abstraction_note(product: Product) -> str:
+    return (f"untimed abstraction: {len(product.modes)} product modes, "
+            f"{len(product.edges)} edges, of {product.full_size} mode tuples")
+
+
+def check_ctl(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    system = model.system(prop.system)
+    product = _product(system)
+    kripke = _Kripke(product)
+    op = _nnf(prop.predicate)
+    quantifiers = _quantifiers(op)
+    note = _abstraction_note(product)
+    method = f"{METHOD}, CTL"
+    if quantifiers == {"A", "E"}:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the formula mixes "
+                       "E and A path quantifiers, which the untimed abstraction decides in "
+                       "neither direction", method=method)
+    universal = quantifiers != {"E"}
+    sat = kripke.sat(op)
+    failing = [m for m in product.initial if m not in sat]
+    if universal and not failing:
+        return _result(model, prop, Verdict.PROVED, start, f"{note}; holds on every path of "
+                       "the abstraction, which contains every run", method=method)
+    if not universal and failing:
+        return _result(model, prop, Verdict.VIOLATED, start, f"{note}; no path of the "
+                       "abstraction, which contains every run, satisfies it from "
+                       f"{_labels(failing[:1])} (the certificate is the exhaustive search; "
+                       "no single run can show it)", method=method)
+    # a path that possibly is a counterexample (universal) or witnesses (existential:
+    # one from each initial mode)
+    search = _nnf(prop.predicate, positive=not universal)
+    paths: list[list[ModeTuple]] | None = []
+    for mode in failing[:1] if universal else product.initial:
+        found = kripke.witness(search, mode)
+        if found is None:
+            paths = None
+            break
+        paths.extend(found)
+    what = "counterexample" if universal else "witness"
+    if paths is None:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the {what} in the "
+                       "abstraction stays in one mode forever; whether time allows that "
+                       "needs reachability analysis", method=method)
+    replays = [_replay(system, product, kripke, p) for p in paths]
+    if all(r is not None for r in replays):
+        verdict = Verdict.VIOLATED if universal else Verdict.PROVED
+        witness = replays[0] if len(replays) == 1 else {"kind": "runs", "runs": replays}
+        return _result(model, prop, verdict, start, f"{note}; the {what} "
+                       f"{_labels(paths[0])} is a run at time 0 (replayed from an initial "
+                       "state found by LP)", witness, method=method)
+    return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible {what} "
+                   f"{_labels(paths[0])}: only timing can tell whether it is a run "
+                   "(untimed abstraction)", {"kind": "possible path",
+                                             "modes": _path_json(product, paths[0])},
+                   method=method)
+
+
+def check_deadlock_free(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    system = model.system(prop.system)
+    product = _product(system)
+    kripke = _Kripke(product)
+    note = _abstraction_note(product)
+    method = f"{METHOD}, deadlock"
+    exempt = {m for m in kripke.nodes
+              if prop.predicate is not None and kripke.holds(prop.predicate, m)}
+    outgoing: dict[ModeTuple, list[ProductEdge]] = {m: [] for m in kripke.nodes}
+    for edge in product.edges:
+        outgoing[edge.source].append(edge)
+    stuck = [m for m in kripke.nodes if m not in exempt and not outgoing[m]]
+    if not stuck:
+        unsure = [m for m in kripke.nodes if m not in exempt
+                  and not any(e.must for e in outgoing[m])
+                  and not _enabled_at_start(system, product, kripke, m, outgoing[m])]
+        if not unsure:
+            return _result(model, prop, Verdict.PROVED, start, f"{note}; every reachable mode "
+                           "outside the exception has an edge that can be taken from each of "
+                           "its states (no continuous guard and the target invariant implied; "
+                           "or, in a start mode where nothing moves, checked by LP on the "
+                           "whole initial set)", method=method)
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the edges out of "
+                       f"{_labels(unsure[:1])} have continuous guards; whether one is always "
+                       "enabled needs reachability analysis", method=method)
+    goal = set(stuck)
+    path = next((p for p in (kripke.path(i, set(kripke.nodes), goal)
+                             for i in product.initial) if p), None)
+    replay = _replay(system, product, kripke, path)
+    if replay is not None:
+        return _result(model, prop, Verdict.VIOLATED, start, f"{note}; deadlock in "
+                       f"{_labels(path[-1:])}, reached at time 0 by {_labels(path)}",
+                       replay, method=method)
+    return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible deadlock in "
+                   f"{_labels(path[-1:])} after {_labels(path)}: only timing can tell whether "
+                   "it is reached (untimed abstraction)",
+                   {"kind": "possible path", "modes": _path_json(product, path)},
+                   method=method)
+
+
+def check_entering(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    system = model.system(prop.system)
+    product = _product(system)
+    kripke = _Kripke(product)
+    note = _abstraction_note(product)
+    method = f"{METHOD}, entering"
+    required = set(prop.events)
+    inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
+    at_start = [m for m in product.initial if m in inside]
+    if at_start:
+        return _result(model, prop, Verdict.VIOLATED, start, f"{note}; the system starts in "
+                       f"{_labels(at_start[:1])}, where the predicate already holds",
+                       {"kind": "initial mode", "modes": _path_json(product, at_start[:1])},
+                       method=method)
+    bad = [e for e in product.edges if e.source not in inside and e.target in inside
+           and not required & set(e.events)]
+    if not bad:
+        return _result(model, prop, Verdict.PROVED, start, f"{note}; every edge of the "
+                       f"abstraction that enters it carries {', '.join(sorted(required))}",
+                       method=method)
+    for edge in bad:
+        path = next((p for p in (kripke.path(i, set(kripke.nodes) - inside, {edge.source})
+                                 for i in product.initial) if p), None)
+        if path is None:
+            continue
+        full = path + [edge.target]
+        replay = _replay(system, product, kripke, full)
+        if replay is not None:
+            return _result(model, prop, Verdict.VIOLATED, start, f"{note}; entered without "
+                           f"{', '.join(sorted(required))} at time 0 by {_labels(full)}",
+                           replay, method=method)
+    edge = bad[0]
+    return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the edge "
+                   f"{_labels([edge.source, edge.target])} enters it without "
+                   f"{', '.join(sorted(required))}; only timing can tell whether it is taken "
+                   "(untimed abstraction)", {"kind": "possible edge",
+                                             "modes": _path_json(product, [edge.source,
+                                                                           edge.target])},
+                   method=method)
+
+
+ANALYSES = {
+    PropertyKind.CTL: check_ctl,
+    PropertyKind.DEADLOCK_FREE: check_deadlock_free,
+    PropertyKind.ENTERING: check_entering,
+}
+

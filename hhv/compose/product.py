@@ -1,0 +1,911 @@
+"""The composition H_1 || ... || H_n of Definition 3.2, built on the fly from Init.
+
+docs/composition.md states the semantics; in short:
+
+* **Product modes** are tuples (v_1, ..., v_n), generated from the initial
+  modes; the Cartesian product is built only by :func:`full_product`.
+* **Inputs are replaced by outputs.** A connected signal input of H_i is the
+  driving component's output map h_j(v_j, x_j) in the current product mode;
+  a connected discrete input holds the value the driver's current mode sends
+  (through the connection's value map), or no value.
+* **Edges.** A product edge moves some components along one of their own
+  edges; the others stay. Edges are read in the *source* product mode, as
+  Def. 3.2 writes h_21(v_2, x_2): a component reacting to a command reacts
+  to the command of the source mode, so a chain of commands takes a chain of
+  product edges, all at the same instant.
+* **Urgency.** An edge fired by a connected discrete input and with no
+  continuous guard is *urgent*: once its trigger holds it must be taken before
+  time passes. A product mode where such an edge is enabled is *transient*
+  (zero duration). Every other edge (fired by an external input, or guarded by
+  the continuous state) is *spontaneous*: it may be taken, one at a time.
+  A product edge is one spontaneous move (or none) plus one urgent move of
+  every component that has one enabled (maximal progress). A self-loop with
+  the identity reset (the paper's (pc, pc), (vc, vc)) changes nothing and is
+  the same as staying.
+* **Pruning.** An edge is dropped when a discrete trigger does not hold in the
+  source mode, or when its continuous part (the guards, the source invariant
+  and the target invariant after the reset, all after substitution) is empty
+  by LP (scipy HiGHS, :mod:`hhv.sets.linear`). A mode is dropped when its
+  invariant is empty. Nonlinear atoms are not decided: the item is kept.
+* **Collapse.** Transient modes last no time; :meth:`Product.collapsed` removes
+  them and joins each chain of edges through them into one edge, which is the
+  paper's Figure 14.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import networkx as nx
+import numpy as np
+
+from hhv.errors import UsageError
+from hhv.model.automaton import (
+    Atom,
+    DiscreteCondition,
+    Edge,
+    HybridAutomaton,
+    LinearConstraint,
+    SetMembership,
+)
+from hhv.model.expr import Expr, Var, VarKind, affine_form, substitute
+from hhv.model.system import System
+from hhv.sets import Box, Point
+from hhv.sets.linear import Decision, Emptiness, LinearSystem
+
+#: A product mode: one mode name per component, in the system's order.
+ModeTuple = tuple[str, ...]
+
+#: The largest product ``--no-prune`` builds.
+MAX_FULL_PRODUCT = 20_000
+
+
+@dataclass(frozen=True)
+class Move:
+    """Component ``component`` takes its edge ``edge``; ``urgent`` as in the module doc."""
+
+    component: str
+    edge: Edge
+    urgent: bool
+    received: str | None  # the value of the trigger's input when read from a driver
+
+    @property
+    def text(self) -> str:
+        e = self.edge
+        trigger = ""
+        if e.trigger is not None:
+            trigger = f" on {self.received}" if self.received else f" on {e.trigger.text}"
+        guard = f" when {e.guard.text}" if e.guard.atoms else ""
+        return f"{self.component}: {e.source} -> {e.target}{trigger}{guard}"
+
+    @property
+    def events(self) -> tuple[str, ...]:
+        if self.edge.trigger is None:
+            return ()
+        return (self.received,) if self.received else self.edge.events
+
+
+@dataclass(frozen=True, eq=False)
+class ProductEdge:
+    """An edge of the product; ``via`` lists the transient modes a collapsed edge crosses.
+
+    ``decision`` is what the LP said about the continuous part (None when it
+    has none); ``must`` is true when the edge can be taken from every state of
+    its source mode (no continuous guard, target invariant implied).
+    """
+
+    source: ModeTuple
+    target: ModeTuple
+    moves: tuple[Move, ...]
+    decision: Decision | None
+    must: bool
+    via: tuple[ModeTuple, ...] = ()
+    chain: tuple["ProductEdge", ...] = ()
+
+    @property
+    def events(self) -> tuple[str, ...]:
+        steps = self.chain or (self,)
+        return tuple(dict.fromkeys(e for step in steps for m in step.moves for e in m.events))
+
+    @property
+    def guard(self) -> str:
+        """The composed guard's text; the guards of a chain are joined by ``;``."""
+        steps = self.chain or (self,)
+        texts = []
+        for step in steps:
+            parts = [f"{m.component}: {m.edge.guard.text}" for m in step.moves
+                     if m.edge.guard.atoms]
+            texts.append(" and ".join(parts) if parts else "true")
+        return "; ".join(texts)
+
+
+@dataclass(frozen=True)
+class Dropped:
+    """A mode or edge the composition dropped, and why (one reason per item)."""
+
+    kind: str        # "mode" | "edge"
+    item: str
+    reason: str
+
+
+@dataclass
+class Product:
+    """The product graph of a system, as far as it was built.
+
+    ``modes`` maps each product mode to None when time may pass in it, or, when
+    it is transient, to the urgent move that makes it so. ``dropped`` holds a
+    reason per dropped item when built with ``explain``; ``dropped_counts``
+    always counts them. ``joined`` counts the modes and edges a collapse merged.
+    """
+
+    system: System
+    components: tuple[str, ...]
+    initial: list[ModeTuple]
+    modes: dict[ModeTuple, str | None]
+    edges: list[ProductEdge]
+    dropped: list[Dropped]
+    dropped_counts: dict[str, int] = field(default_factory=lambda: {"mode": 0, "edge": 0})
+    notes: list[str] = field(default_factory=list)
+    full_size: int = 0
+    time_s: float = 0.0
+    lp_solved: int = 0
+    pruned: bool = True
+    joined: int = 0
+    #: For each initial mode: the initial mode of the uncollapsed product it comes
+    #: from and the chain of edges (at time 0) that leads from there to it.
+    initial_chains: dict[ModeTuple, tuple[ModeTuple, tuple[ProductEdge, ...]]] = field(
+        default_factory=dict)
+
+    def label(self, mode: ModeTuple) -> str:
+        return "(" + ", ".join(mode) + ")"
+
+    def graph(self) -> nx.MultiDiGraph:
+        """The product as a networkx graph; each edge carries its ProductEdge as ``edge``."""
+        graph = nx.MultiDiGraph()
+        for mode, urgent in self.modes.items():
+            graph.add_node(mode, transient=urgent is not None, initial=mode in self.initial)
+        for edge in self.edges:
+            graph.add_edge(edge.source, edge.target, edge=edge)
+        return graph
+
+    def collapsed(self) -> "Product":
+        """The product without its transient modes, chains of edges joined (Figure 14)."""
+        return _collapse(self)
+
+
+def full_product_size(system: System) -> int:
+    """|V_1| x ... x |V_n|, without building anything."""
+    size = 1
+    for component in system.components:
+        size *= len(component.modes)
+    return size
+
+
+# ---------------------------------------------------------------------------------------
+# substitution of inputs by outputs
+
+
+class _Context:
+    """The system's wiring: who drives each input, and the variables of each cluster.
+
+    Components linked by signal connections share continuous variables after
+    substitution; a *cluster* is a connected set of them. Constraints of two
+    clusters never share a variable, so emptiness is decided per cluster.
+    """
+
+    def __init__(self, system: System):
+        self.system = system
+        self.automata: tuple[HybridAutomaton, ...] = system.components
+        self.names = tuple(c.name for c in self.automata)
+        self.index = {name: i for i, name in enumerate(self.names)}
+        self.signal_driver: dict[tuple[str, str], tuple[int, str]] = {}
+        self.event_driver: dict[tuple[str, str], tuple[int, Callable[[str], str], str]] = {}
+        links = nx.Graph()
+        links.add_nodes_from(range(len(self.automata)))
+        for c in system.connections:
+            source = self.index[c.source]
+            if c.kind == "signal":
+                self.signal_driver[(c.target, c.target_port)] = (source, c.source_port)
+                links.add_edge(source, self.index[c.target])
+            else:
+                self.event_driver[(c.target, c.target_port)] = (source, c.translate,
+                                                               c.source_port)
+        self.cluster_of = {}
+        self.clusters: list[tuple[int, ...]] = []
+        for members in nx.connected_components(links):
+            members = tuple(sorted(members))
+            for i in members:
+                self.cluster_of[i] = len(self.clusters)
+            self.clusters.append(members)
+        # the variables of each cluster, qualified "Component.name", with dimensions
+        self.cluster_variables: list[dict[str, int]] = []
+        for members in self.clusters:
+            variables: dict[str, int] = {}
+            for i in members:
+                a = self.automata[i]
+                for s in a.states:
+                    variables[f"{a.name}.{s.name}"] = s.dim
+                for p in a.signal_inputs:
+                    if (a.name, p.name) not in self.signal_driver:
+                        variables[f"{a.name}.{p.name}"] = p.dim
+                for d in a.disturbances:
+                    variables[f"{a.name}.{d.name}"] = d.dim
+            self.cluster_variables.append(variables)
+
+    def all_variables(self) -> dict[str, int]:
+        variables: dict[str, int] = {}
+        for cluster in self.cluster_variables:
+            variables.update(cluster)
+        return variables
+
+    def received(self, i: int, port: str, mode: ModeTuple) -> str | None:
+        """The value input ``port`` of component i holds in product mode ``mode``."""
+        source, translate, output = self.event_driver[(self.names[i], port)]
+        value = self.automata[source].modes[mode[source]].event_outputs.get(output)
+        return None if value is None else translate(value)
+
+    def is_internal(self, i: int, port: str) -> bool:
+        return (self.names[i], port) in self.event_driver
+
+    def qualified(self, i: int, expr: Expr, mode: ModeTuple) -> Expr:
+        """``expr`` of component i with names qualified and connected inputs replaced by
+        the driver's output map in ``mode``."""
+        name = self.names[i]
+
+        def replace(var: Var) -> Expr | None:
+            if var.kind is VarKind.INPUT and (name, var.name) in self.signal_driver:
+                j, output = self.signal_driver[(name, var.name)]
+                driver = self.automata[j]
+                h = driver.modes[mode[j]].signal_outputs[output]
+                return self.qualified(j, h, mode)  # h reads only the driver's states
+            return Var((var.dim, 1), var.unit, f"{name}.{var.name}", var.kind, var.dim)
+
+        return substitute(expr, replace)
+
+    def reset_map(self, moves: Iterable[Move], mode: ModeTuple) -> Callable[[Var], Expr | None]:
+        """Qualified state name -> its value after the moves' resets (read in ``mode``)."""
+        images: dict[str, Expr] = {}
+        for move in moves:
+            i = self.index[move.component]
+            for state, value in move.edge.reset.items():
+                images[f"{move.component}.{state}"] = self.qualified(i, value, mode)
+
+        def replace(var: Var) -> Expr | None:
+            return images.get(var.name)
+
+        return replace
+
+
+def _discrete_ok(context: _Context, i: int, condition: DiscreteCondition,
+                 mode: ModeTuple) -> tuple[bool, str | None]:
+    """Whether ``condition`` on an input of component i can hold in ``mode``, and the
+    value received (None for an external input, which the environment sets)."""
+    if not context.is_internal(i, condition.port):
+        return True, None
+    value = context.received(i, condition.port, mode)
+    return value in condition.values, value
+
+
+# ---------------------------------------------------------------------------------------
+# constraints to LP rows
+
+
+@dataclass
+class _Rows:
+    """Rows of a linear system over a cluster's variables, and atoms left undecided."""
+
+    variables: dict[str, int]
+    rows: list = field(default_factory=list)
+    equalities: list = field(default_factory=list)
+    undecided: list[str] = field(default_factory=list)
+
+    def offsets(self) -> dict[str, int]:
+        offsets, total = {}, 0
+        for name, dim in self.variables.items():
+            offsets[name] = total
+            total += dim
+        return offsets
+
+    def add(self, atom: Atom, expr_of: Callable[[Expr], Expr]) -> None:
+        """Add ``atom`` after mapping its expressions with ``expr_of``."""
+        if isinstance(atom, DiscreteCondition):
+            return
+        if isinstance(atom, LinearConstraint):
+            difference = affine_form(expr_of(atom.lhs)), affine_form(expr_of(atom.rhs))
+            if difference[0] is None or difference[1] is None or atom.op == "!=":
+                self.undecided.append(atom.text)
+                return
+            form = difference[0].plus(difference[1].scaled(-np.ones((1, 1))))
+            a, c = self._dense(form), float(form.constant[0, 0])
+            if atom.op in ("<", "<="):
+                self.rows.append((a, -c, atom.op == "<"))
+            elif atom.op in (">", ">="):
+                self.rows.append((-a, c, atom.op == ">"))
+            else:
+                self.equalities.append((a, -c))
+            return
+        if isinstance(atom, SetMembership):
+            form = affine_form(expr_of(atom.operand))
+            bound = atom.set
+            if form is None or not isinstance(bound, (Box, Point)):
+                self.undecided.append(atom.text)
+                return
+            for k in range(form.rows):
+                a = self._dense(form, k)
+                c = float(form.constant[k, 0])
+                if isinstance(bound, Point):
+                    self.equalities.append((a, bound.c[k] - c))
+                else:
+                    self.rows.append((a, bound.high[k] - c, False))
+                    self.rows.append((-a, c - bound.low[k], False))
+
+    def _dense(self, form, row: int = 0) -> np.ndarray:
+        offsets = self.offsets()
+        n = sum(self.variables.values())
+        dense = np.zeros(n)
+        for name, coefficient in form.coefficients.items():
+            start = offsets[name]
+            dense[start:start + coefficient.shape[1]] += coefficient[row]
+        return dense
+
+    def decide(self) -> Decision | None:
+        """The LP's decision, or None when no atom became a row."""
+        if not self.rows and not self.equalities:
+            return None
+        n = sum(self.variables.values())
+        return LinearSystem.of(n, self.rows, self.equalities).decide()
+
+
+# ---------------------------------------------------------------------------------------
+# the on-the-fly construction
+
+
+class Composer:
+    """Builds the product of ``system`` from its initial modes.
+
+    ``on_mode`` is called with each product mode when it is constructed (the
+    counting hook of the tests); ``explain`` keeps a reason for every dropped
+    item (only counts otherwise).
+    """
+
+    def __init__(self, system: System, explain: bool = True,
+                 on_mode: Callable[[ModeTuple], None] | None = None):
+        self.context = _Context(system)
+        self.system = system
+        self.explain = explain
+        self.on_mode = on_mode
+        self.lp_solved = 0
+        self._block_cache: dict[tuple, Decision | None] = {}
+        self._edges_from = [
+            {m: [e for e in a.edges if e.source == m] for m in a.modes}
+            for a in system.components]
+        self.dropped: list[Dropped] = []
+        self.dropped_counts = {"mode": 0, "edge": 0}
+
+    # -- decisions per cluster -----------------------------------------------------------
+    def _invariant_block(self, k: int, mode: ModeTuple) -> Decision | None:
+        members = self.context.clusters[k]
+        key = ("inv", k, tuple(mode[i] for i in members))
+        if key not in self._block_cache:
+            rows = _Rows(self.context.cluster_variables[k])
+            for i in members:
+                a = self.context.automata[i]
+                for atom in a.modes[mode[i]].invariant.atoms:
+                    rows.add(atom, lambda e, i=i: self.context.qualified(i, e, mode))
+            self._block_cache[key] = self._solve(rows)
+        return self._block_cache[key]
+
+    def _edge_block(self, k: int, source: ModeTuple, target: ModeTuple,
+                    moves: tuple[Move, ...]) -> Decision | None:
+        members = self.context.clusters[k]
+        key = ("edge", k, tuple(source[i] for i in members), tuple(id(m.edge) for m in moves))
+        if key not in self._block_cache:
+            context = self.context
+            rows = _Rows(context.cluster_variables[k])
+            after = context.reset_map(moves, source)
+            for move in moves:
+                i = context.index[move.component]
+                for atom in move.edge.guard.atoms:
+                    rows.add(atom, lambda e, i=i: context.qualified(i, e, source))
+            for i in members:
+                a = context.automata[i]
+                for atom in a.modes[source[i]].invariant.atoms:
+                    rows.add(atom, lambda e, i=i: context.qualified(i, e, source))
+                for atom in a.modes[target[i]].invariant.atoms:
+                    rows.add(atom, lambda e, i=i: substitute(
+                        context.qualified(i, e, target), after))
+            self._block_cache[key] = self._solve(rows)
+        return self._block_cache[key]
+
+    def _solve(self, rows: _Rows) -> Decision | None:
+        decision = rows.decide()
+        if decision is not None:
+            self.lp_solved += 1
+            if rows.undecided and decision.status is not Emptiness.EMPTY:
+                decision = Decision(Emptiness.UNDECIDED, decision.point, decision.margin,
+                                    "not decided: nonlinear or non-polyhedral atom "
+                                    f"{rows.undecided[0]}")
+        elif rows.undecided:
+            decision = Decision(Emptiness.UNDECIDED, None, None, "not decided: nonlinear or "
+                                f"non-polyhedral atom {rows.undecided[0]}")
+        return decision
+
+    @staticmethod
+    def _combine(decisions: list[Decision | None]) -> Decision | None:
+        present = [d for d in decisions if d is not None]
+        if not present:
+            return None
+        for status in (Emptiness.EMPTY, Emptiness.UNDECIDED):
+            for d in present:
+                if d.status is status:
+                    return d
+        return present[0]
+
+    def invariant(self, mode: ModeTuple) -> Decision | None:
+        return self._combine([self._invariant_block(k, mode)
+                              for k in range(len(self.context.clusters))])
+
+    # -- steps ----------------------------------------------------------------------------
+    def _drop(self, kind: str, item: str, reason: str) -> None:
+        self.dropped_counts[kind] += 1
+        if self.explain:
+            self.dropped.append(Dropped(kind, item, reason))
+
+    def options(self, mode: ModeTuple) -> tuple[list[list[Move]], list[Move]]:
+        """Per component, its enabled urgent moves; and all enabled spontaneous moves."""
+        context = self.context
+        urgent: list[list[Move]] = []
+        spontaneous: list[Move] = []
+        for i, a in enumerate(context.automata):
+            forced: list[Move] = []
+            for edge in self._edges_from[i][mode[i]]:
+                conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
+                ok, received, internal = True, None, False
+                for condition in conditions:
+                    holds, value = _discrete_ok(context, i, condition, mode)
+                    internal = internal or context.is_internal(i, condition.port)
+                    if condition is edge.trigger:
+                        received = value
+                    if not holds:
+                        ok = False
+                        if self.explain:
+                            self._drop("edge", f"{a.name}: {edge.source} -> {edge.target} "
+                                       f"from {_label(mode)}",
+                                       f"{condition.port} {'has no value' if value is None else 'is ' + value}"
+                                       f" here; the edge needs {_needs(condition)}")
+                        else:
+                            self.dropped_counts["edge"] += 1
+                        break
+                if not ok:
+                    continue
+                if edge.source == edge.target and not edge.reset:
+                    continue  # an identity self-loop: the same as staying
+                move = Move(a.name, edge, internal and not edge.guard.continuous, received)
+                (forced if move.urgent else spontaneous).append(move)
+            urgent.append(forced)
+        return urgent, spontaneous
+
+    def successors(self, mode: ModeTuple) -> Iterable[tuple[ModeTuple, tuple[Move, ...]]]:
+        """Candidate product edges from ``mode``, (target, moves), before the LP.
+
+        Run to completion: where urgent moves are enabled, every component that has
+        one takes one (all together) and nothing else moves; elsewhere one
+        spontaneous move is taken at a time.
+        """
+        urgent, spontaneous = self.options(mode)
+        forced = [moves for moves in urgent if moves]
+        index = self.context.index
+        steps = itertools.product(*forced) if forced else ((move,) for move in spontaneous)
+        for moves in steps:
+            target = list(mode)
+            for move in moves:
+                target[index[move.component]] = move.edge.target
+            yield tuple(target), moves
+
+    def edge_decision(self, source: ModeTuple, target: ModeTuple,
+                      moves: tuple[Move, ...]) -> Decision | None:
+        clusters = sorted({self.context.cluster_of[self.context.index[m.component]]
+                           for m in moves})
+        return self._combine([self._edge_block(k, source, target, moves) for k in clusters])
+
+    def is_must(self, moves: tuple[Move, ...], source: ModeTuple, target: ModeTuple) -> bool:
+        """No continuous guard, and in every cluster a move touches, each row of the
+        target invariant (after substitution and reset) is a row of the source one."""
+        if any(m.edge.guard.continuous for m in moves):
+            return False
+        clusters = {self.context.cluster_of[self.context.index[m.component]] for m in moves}
+        return all(self._must_block(k, source, target, moves) for k in clusters)
+
+    def _must_block(self, k: int, source: ModeTuple, target: ModeTuple,
+                    moves: tuple[Move, ...]) -> bool:
+        members = self.context.clusters[k]
+        key = ("must", k, tuple(source[i] for i in members), tuple(id(m.edge) for m in moves))
+        if key not in self._block_cache:
+            context = self.context
+            before = _Rows(context.cluster_variables[k])
+            after = _Rows(context.cluster_variables[k])
+            reset = context.reset_map(moves, source)
+            for i in members:
+                a = context.automata[i]
+                for atom in a.modes[source[i]].invariant.atoms:
+                    before.add(atom, lambda e, i=i: context.qualified(i, e, source))
+                for atom in a.modes[target[i]].invariant.atoms:
+                    after.add(atom, lambda e, i=i: substitute(
+                        context.qualified(i, e, target), reset))
+            known = {_row_key(r) for r in before.rows}
+            self._block_cache[key] = (not after.undecided and not after.equalities
+                                      and all(_row_key(r) in known for r in after.rows))
+        return self._block_cache[key]
+
+    def build(self) -> Product:
+        """Explore from Init; returns the product of reachable, nonempty modes."""
+        start = time.perf_counter()
+        context = self.context
+        initial: list[ModeTuple] = []
+        for combination in itertools.product(*(a.init for a in context.automata)):
+            mode = tuple(c.mode for c in combination)
+            decision = self._initial_decision(mode, combination)
+            if decision is not None and decision.status is Emptiness.EMPTY:
+                self._drop("mode", _label(mode), f"initial sets outside the invariant: "
+                           f"{decision.reason}")
+                continue
+            if mode not in initial:
+                initial.append(mode)
+        modes: dict[ModeTuple, str | None] = {}
+        edges: list[ProductEdge] = []
+        rejected: dict[ModeTuple, str] = {}
+        frontier = list(initial)
+        for mode in frontier:
+            modes[mode] = None
+            if self.on_mode:
+                self.on_mode(mode)
+        position = 0
+        while position < len(frontier):
+            mode = frontier[position]
+            position += 1
+            urgent = None
+            for target, moves in self.successors(mode):
+                urgent = urgent or next((m.text for m in moves if m.urgent), None)
+                text = " | ".join(m.text for m in moves)
+                if target in rejected:
+                    self._drop("edge", f"{_label(mode)} -> {_label(target)} [{text}]",
+                               f"target mode dropped: {rejected[target]}")
+                    continue
+                if target not in modes:
+                    decision = self.invariant(target)
+                    if decision is not None and decision.status is Emptiness.EMPTY:
+                        rejected[target] = f"invariant empty ({decision.reason})"
+                        self._drop("mode", _label(target), rejected[target])
+                        self._drop("edge", f"{_label(mode)} -> {_label(target)} [{text}]",
+                                   f"target mode dropped: {rejected[target]}")
+                        continue
+                decision = self.edge_decision(mode, target, moves)
+                if decision is not None and decision.status is Emptiness.EMPTY:
+                    self._drop("edge", f"{_label(mode)} -> {_label(target)} [{text}]",
+                               "guard empty within the source invariant and the target "
+                               f"invariant after the reset: {decision.reason}")
+                    continue
+                edges.append(ProductEdge(mode, target, moves, decision,
+                                         self.is_must(moves, mode, target)))
+                if target not in modes:
+                    modes[target] = None
+                    frontier.append(target)
+                    if self.on_mode:
+                        self.on_mode(target)
+            modes[mode] = urgent
+        product = Product(self.system, context.names, initial, modes, edges, self.dropped,
+                          dict(self.dropped_counts), full_size=full_product_size(self.system),
+                          lp_solved=self.lp_solved)
+        product.time_s = time.perf_counter() - start
+        return product
+
+    def _initial_decision(self, mode: ModeTuple, conditions) -> Decision | None:
+        decisions = []
+        for k, members in enumerate(self.context.clusters):
+            rows = _Rows(self.context.cluster_variables[k])
+            for i in members:
+                a = self.context.automata[i]
+                for atom in a.modes[mode[i]].invariant.atoms:
+                    rows.add(atom, lambda e, i=i: self.context.qualified(i, e, mode))
+                for state, bound in conditions[i].sets.items():
+                    s = a.state(state)
+                    var = Var((s.dim, 1), None, state, VarKind.STATE, s.dim)
+                    rows.add(SetMembership(var, bound, f"{a.name}.{state} in Init",
+                                           conditions[i].span),
+                             lambda e, i=i: self.context.qualified(i, e, mode))
+            decisions.append(self._solve(rows))
+        return self._combine(decisions)
+
+
+def _row_key(row) -> tuple:
+    """A row (a, b, strict) normalised and rounded, to compare rows built separately."""
+    a, b, strict = row
+    scale = float(np.linalg.norm(a)) or 1.0
+    return (tuple(np.round(a / scale, 12)), round(b / scale, 12), bool(strict))
+
+
+def _needs(condition: DiscreteCondition) -> str:
+    values = sorted(condition.values)
+    if len(values) == 1:
+        return f"{condition.port} = {values[0]}"
+    return f"{condition.port} in {{{', '.join(values)}}}"
+
+
+def _label(mode: ModeTuple) -> str:
+    return "(" + ", ".join(mode) + ")"
+
+
+def compose(system: System, explain: bool = True, collapse: bool = True,
+            on_mode: Callable[[ModeTuple], None] | None = None) -> Product:
+    """The pruned product of ``system``; without transient modes when ``collapse``."""
+    product = Composer(system, explain, on_mode).build()
+    return product.collapsed() if collapse else product
+
+
+def _collapse(product: Product) -> Product:
+    """Remove transient modes; join each chain of edges through them into one edge.
+
+    Every run of the product spends zero time in transient modes, so the
+    timed behaviours (the mode occupied and the state at each time t > 0, and
+    at t = 0 after the initial chain) are those of the collapsed product.
+    """
+    start = time.perf_counter()
+    graph = product.graph()
+    stable = [m for m, urgent in product.modes.items() if urgent is None]
+    transient = [m for m, urgent in product.modes.items() if urgent is not None]
+    notes = list(product.notes)
+    # A cycle of urgent moves alone repeats forever at one instant (Zeno); cycles that
+    # need spontaneous moves need the environment to act infinitely often at once.
+    region = nx.DiGraph()
+    region.add_nodes_from(transient)
+    region.add_edges_from((e.source, e.target) for e in product.edges
+                          if product.modes[e.source] is not None
+                          and product.modes[e.target] is not None
+                          and all(m.urgent for m in e.moves))
+    if not nx.is_directed_acyclic_graph(region):
+        cycle = nx.find_cycle(region)
+        notes.append("zero-time cycle of urgent edges (Zeno behaviour) through "
+                     + " -> ".join(_label(u) for u, _v in cycle))
+
+    def chains(origin: ModeTuple, must_only: bool) -> dict[ModeTuple, tuple[ProductEdge, ...]]:
+        """Shortest chain of edges from transient ``origin`` to each stable mode."""
+        found: dict[ModeTuple, tuple[ProductEdge, ...]] = {}
+        seen = {origin}
+        queue = [(origin, ())]
+        for mode, chain in queue:
+            for _u, target, data in graph.out_edges(mode, data=True):
+                edge = data["edge"]
+                if must_only and not edge.must:
+                    continue
+                if product.modes[target] is None:
+                    found.setdefault(target, chain + (edge,))
+                elif target not in seen:
+                    seen.add(target)
+                    queue.append((target, chain + (edge,)))
+        return found
+
+    reach = {t: chains(t, False) for t in transient}
+    must_reach = {t: chains(t, True) for t in transient}
+    initial: list[ModeTuple] = []
+    initial_chains: dict[ModeTuple, tuple[ModeTuple, tuple[ProductEdge, ...]]] = {}
+    for mode in product.initial:
+        found = {mode: ()} if product.modes[mode] is None else reach[mode]
+        for target, chain in found.items():
+            if target not in initial:
+                initial.append(target)
+                initial_chains[target] = (mode, chain)
+    edges: list[ProductEdge] = []
+    for edge in product.edges:
+        if product.modes[edge.source] is not None:
+            continue
+        if product.modes[edge.target] is None:
+            edges.append(edge)
+            continue
+        targets = reach[edge.target]
+        if not targets:
+            notes.append(f"time-lock: {_label(edge.source)} -> {_label(edge.target)} leads "
+                         "only to modes where time cannot pass")
+        for target, chain in targets.items():
+            steps = (edge,) + chain
+            via = tuple(step.target for step in steps[:-1])
+            decision = Composer._combine([step.decision for step in steps])
+            must = edge.must and target in must_reach[edge.target]
+            edges.append(ProductEdge(edge.source, target, edge.moves, decision, must,
+                                     via, steps))
+    dropped = list(product.dropped)
+    counts = dict(product.dropped_counts)
+    for mode in transient:
+        counts["mode"] += 1
+        dropped.append(Dropped("mode", _label(mode), "transient: no time passes here, "
+                               f"the urgent edge {product.modes[mode]} is enabled"))
+    collapsed = Product(product.system, product.components, initial,
+                        {m: None for m in stable}, edges, dropped, counts, notes,
+                        product.full_size, product.time_s, product.lp_solved,
+                        joined=len(product.edges) - sum(
+                            1 for e in product.edges if product.modes[e.source] is None
+                            and product.modes[e.target] is None))
+    collapsed.initial_chains = initial_chains
+    collapsed.time_s += time.perf_counter() - start
+    return collapsed
+
+
+def full_product(system: System) -> Product:
+    """Every tuple of modes and every tuple of edges, with no check at all (``--no-prune``).
+
+    Each product edge moves a nonempty set of components along their edges and
+    leaves the others; identity self-loops count as staying, as in the pruned
+    product, of which this is a supergraph.
+    """
+    start = time.perf_counter()
+    size = full_product_size(system)
+    if size > MAX_FULL_PRODUCT:
+        raise UsageError(f"the full product of '{system.name}' has {size} modes, more than "
+                         f"{MAX_FULL_PRODUCT}; compose without --no-prune")
+    context = _Context(system)
+    per_mode = []
+    for i, a in enumerate(system.components):
+        table = {}
+        for m in a.modes:
+            table[m] = [None] + [
+                Move(a.name, e, _statically_urgent(context, i, e), None)
+                for e in a.edges if e.source == m and not (e.target == m and not e.reset)]
+        per_mode.append(table)
+    modes: dict[ModeTuple, str | None] = {}
+    edges: list[ProductEdge] = []
+    for mode in itertools.product(*(list(a.modes) for a in system.components)):
+        modes[mode] = None
+        for choice in itertools.product(*(per_mode[i][m] for i, m in enumerate(mode))):
+            moves = tuple(m for m in choice if m is not None)
+            if not moves:
+                continue
+            target = tuple(m.edge.target if m is not None else mode[i]
+                           for i, m in enumerate(choice))
+            edges.append(ProductEdge(mode, target, moves, None, False))
+    initial = list(dict.fromkeys(tuple(c.mode for c in combination) for combination in
+                                 itertools.product(*(a.init for a in system.components))))
+    return Product(system, context.names, initial, modes, edges, [], full_size=size,
+                   time_s=time.perf_counter() - start, pruned=False)
+
+
+def _statically_urgent(context: _Context, i: int, edge: Edge) -> bool:
+    conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
+    return (any(context.is_internal(i, c.port) for c in conditions)
+            and not edge.guard.continuous)
+
+
+def composed_flows(system: System, mode: ModeTuple) -> dict[str, Expr]:
+    """f(v, x, u) of Def. 3.2 in product mode ``mode``: each qualified state vector's
+    flow, with every connected input replaced by its driver's output map."""
+    context = _Context(system)
+    flows: dict[str, Expr] = {}
+    for i, a in enumerate(system.components):
+        for state, flow in a.modes[mode[i]].flows.items():
+            flows[f"{a.name}.{state}"] = context.qualified(i, flow.rhs, mode)
+    return flows
+
+
+def is_frozen(system: System, mode: ModeTuple) -> bool:
+    """Whether every state is constant in ``mode`` (all composed flows are zero)."""
+    for flow in composed_flows(system, mode).values():
+        form = affine_form(flow)
+        if form is None or np.any(form.constant) or any(
+                np.any(c) for c in form.coefficients.values()):
+            return False
+    return True
+
+
+def composed_invariant(system: System, mode: ModeTuple) -> list[tuple[str, Atom, Expr, Expr]]:
+    """Inv of Def. 3.2 in ``mode``: (component, atom, lhs, rhs) with inputs replaced."""
+    context = _Context(system)
+    found = []
+    for i, a in enumerate(system.components):
+        for atom in a.modes[mode[i]].invariant.continuous:
+            if isinstance(atom, LinearConstraint):
+                found.append((a.name, atom, context.qualified(i, atom.lhs, mode),
+                              context.qualified(i, atom.rhs, mode)))
+    return found
+
+
+def _path_rows(system: System, initial: ModeTuple,
+               edges: Iterable[ProductEdge]) -> tuple[_Rows, _Rows]:
+    """The constraints of starting in ``initial`` and taking ``edges`` at once.
+
+    Returns (domain, path) over the product's variables at time 0: domain is
+    Init, the initial mode's invariant and the disturbance bounds; path is every
+    guard and every target invariant on the way, each read after the resets
+    before it.
+    """
+    context = _Context(system)
+    variables = context.all_variables()
+    domain, path = _Rows(variables), _Rows(variables)
+    for i, a in enumerate(system.components):
+        def here(e: Expr, i=i) -> Expr:
+            return context.qualified(i, e, initial)
+
+        condition = next(c for c in a.init if c.mode == initial[i])
+        for state, bound in condition.sets.items():
+            s = a.state(state)
+            var = Var((s.dim, 1), None, state, VarKind.STATE, s.dim)
+            domain.add(SetMembership(var, bound, f"{a.name}.{state} in Init", condition.span),
+                       here)
+        for atom in a.modes[initial[i]].invariant.atoms:
+            domain.add(atom, here)
+        for d in a.disturbances:
+            var = Var((d.dim, 1), None, d.name, VarKind.DISTURBANCE, d.dim)
+            domain.add(SetMembership(var, d.bound, f"{a.name}.{d.name} in its bound", d.span),
+                       here)
+    now: dict[str, Expr] = {}   # each state after the resets so far, in time-0 variables
+    for edge in edges:
+        for step in edge.chain or (edge,):
+            before = _lookup(now)
+            for move in step.moves:
+                i = context.index[move.component]
+                for atom in move.edge.guard.atoms:
+                    path.add(atom, lambda e, i=i, m=step.source, r=before: substitute(
+                        context.qualified(i, e, m), r))
+            after = context.reset_map(step.moves, step.source)
+            for name, dim in variables.items():
+                image = after(Var((dim, 1), None, name, VarKind.STATE, dim))
+                if image is not None:
+                    now[name] = substitute(image, before)
+            current = _lookup(dict(now))
+            for i, a in enumerate(system.components):
+                for atom in a.modes[step.target[i]].invariant.atoms:
+                    path.add(atom, lambda e, i=i, m=step.target, r=current: substitute(
+                        context.qualified(i, e, m), r))
+    return domain, path
+
+
+def _lookup(images: dict[str, Expr]) -> Callable[[Var], Expr | None]:
+    frozen = dict(images)
+    return lambda var: frozen.get(var.name)
+
+
+def zero_time_run(system: System, initial: ModeTuple,
+                  edges: Iterable[ProductEdge]) -> Decision:
+    """Can the product start in ``initial`` and take ``edges`` one after the other at
+    time 0? Nonempty when some initial state (and input value) satisfies Init, every
+    invariant on the way and every guard, each read after the resets before it;
+    its point is then the initial state of a run that replays the path."""
+    domain, path = _path_rows(system, initial, edges)
+    rows = _Rows(domain.variables, domain.rows + path.rows, domain.equalities + path.equalities,
+                 domain.undecided + path.undecided)
+    decision = rows.decide()
+    if decision is None:
+        return Decision(Emptiness.NONEMPTY, np.zeros(sum(rows.variables.values())), None,
+                        "no continuous constraint on the way")
+    if rows.undecided and decision.status is Emptiness.NONEMPTY:
+        return Decision(Emptiness.UNDECIDED, decision.point, decision.margin,
+                        f"not decided: nonlinear or non-polyhedral atom {rows.undecided[0]}")
+    return decision
+
+
+def enabled_throughout_init(system: System, initial: ModeTuple,
+                            edges: Iterable[ProductEdge]) -> bool:
+    """Can ``edges`` be taken one after the other at once from *every* initial state?
+
+    True when every guard and every invariant on the way holds on the whole of
+    the domain of :func:`_path_rows` (Init within the initial invariant, any
+    disturbance in its bound): for each constraint ``a x < b`` (or ``<=``) the LP
+    finds the domain with ``a x >= b`` (or ``>``) empty. A constraint that reads a
+    free input, or a set that is not a point or box, gives False.
+    """
+    domain, path = _path_rows(system, initial, edges)
+    if domain.undecided or path.undecided or path.equalities:
+        return False
+    base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
+    for a, b, strict in path.rows:
+        violated = LinearSystem(np.vstack([base.A, -a[None, :]]), np.append(base.b, -b),
+                                np.append(base.strict, not strict), base.E, base.f)
+        if violated.decide().status is not Emptiness.EMPTY:
+            return False
+    return True
+
+
+def variable_layout(system: System) -> dict[str, int]:
+    """The qualified variables of the product and their dimensions, in the order of the
+    points :func:`zero_time_run` returns."""
+    return _Context(system).all_variables()

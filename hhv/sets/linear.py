@@ -1,0 +1,131 @@
+"""Systems of linear constraints and the LP that decides whether one is empty.
+
+A :class:`LinearSystem` is ``{x : A x <= b (some rows strict), E x = f}``.
+Its emptiness is decided with scipy's HiGHS on the Chebyshev-style LP
+
+    maximise t  subject to  a_i x + t <= b_i  (rows normalised, ||a_i|| = 1),
+                            E x = f,  t <= 1,
+
+which is always feasible when E x = f is. Its optimum t* is the radius of the
+largest ball (within E x = f) that fits in the inequalities, negative when
+they cannot all hold. The answer is three-valued, so that callers never drop
+something that might be nonempty:
+
+* ``NONEMPTY``: t* > 0 and the LP's point satisfies every row, strict ones
+  strictly, when checked again in numpy; or t* = 0 with no strict rows and
+  the point checked;
+* ``EMPTY``: t* < -tol (tol = 1e-7 times the scale of b) or E x = f has no
+  solution (least-squares residual above tol);
+* ``UNDECIDED``: everything else (touching strict rows, solver trouble).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from scipy.optimize import linprog
+
+
+class Emptiness(str, Enum):
+    NONEMPTY = "nonempty"
+    EMPTY = "empty"
+    UNDECIDED = "undecided"
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The answer, a point of the set when nonempty, and the LP optimum t*."""
+
+    status: Emptiness
+    point: np.ndarray | None
+    margin: float | None
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class LinearSystem:
+    """``A x <= b`` (``strict[i]`` makes row i ``<``) and ``E x = f`` over R^n."""
+
+    A: np.ndarray
+    b: np.ndarray
+    strict: np.ndarray
+    E: np.ndarray
+    f: np.ndarray
+
+    @staticmethod
+    def of(n: int, rows=(), equalities=()) -> "LinearSystem":
+        """From ``rows`` of (a, b, strict) and ``equalities`` of (e, f), with a, e in R^n."""
+        rows, equalities = list(rows), list(equalities)
+        A = np.array([r[0] for r in rows], dtype=float).reshape(len(rows), n)
+        b = np.array([r[1] for r in rows], dtype=float)
+        strict = np.array([bool(r[2]) for r in rows], dtype=bool)
+        E = np.array([e[0] for e in equalities], dtype=float).reshape(len(equalities), n)
+        f = np.array([e[1] for e in equalities], dtype=float)
+        return LinearSystem(A, b, strict, E, f)
+
+    @property
+    def dim(self) -> int:
+        return self.A.shape[1]
+
+    def decide(self) -> Decision:
+        """Is the set empty? See the module docstring for the rule."""
+        n = self.dim
+        norms = np.linalg.norm(self.A, axis=1)
+        constant = norms == 0.0
+        for b, strict in zip(self.b[constant], self.strict[constant]):
+            if b < 0 or (strict and b <= 0):
+                return Decision(Emptiness.EMPTY, None, None,
+                                f"a constraint reduces to 0 {'<' if strict else '<='} {b:g}")
+        A = self.A[~constant] / norms[~constant, None]
+        b = self.b[~constant] / norms[~constant]
+        strict = self.strict[~constant]
+        scale = max(1.0, float(np.max(np.abs(b), initial=0.0)),
+                    float(np.max(np.abs(self.f), initial=0.0)))
+        tol = 1e-7 * scale
+        if A.shape[0] == 0 and self.E.shape[0] == 0:
+            return Decision(Emptiness.NONEMPTY, np.zeros(n), None, "no constraints")
+        objective = np.zeros(n + 1)
+        objective[-1] = -1.0
+        A_ub = np.hstack([A, np.ones((A.shape[0], 1))]) if A.shape[0] else None
+        A_eq = np.hstack([self.E, np.zeros((self.E.shape[0], 1))]) if self.E.shape[0] else None
+        bounds = [(None, None)] * n + [(None, 1.0)]
+        result = linprog(objective, A_ub=A_ub, b_ub=b if A.shape[0] else None,
+                         A_eq=A_eq, b_eq=self.f if self.E.shape[0] else None,
+                         bounds=bounds, method="highs")
+        if result.status == 2:  # infeasible: only E x = f can make it so
+            solution = np.linalg.lstsq(self.E, self.f, rcond=None)[0]
+            residual = float(np.max(np.abs(self.E @ solution - self.f)))
+            if residual > tol:
+                return Decision(Emptiness.EMPTY, None, None,
+                                f"the equalities have no solution (residual {residual:.3g})")
+            return Decision(Emptiness.UNDECIDED, None, None,
+                            "the LP solver reports infeasible equalities that least squares "
+                            "solves")
+        if result.status != 0:
+            return Decision(Emptiness.UNDECIDED, None, None,
+                            f"the LP solver stopped: {result.message}")
+        x, t = result.x[:n], float(result.x[-1])
+        if t < -tol:
+            return Decision(Emptiness.EMPTY, None, t,
+                            f"no point satisfies all constraints (LP margin {t:.3g})")
+        if t > tol and self._holds(x, interior=True):
+            return Decision(Emptiness.NONEMPTY, x, t, "the LP found an interior point")
+        if not np.any(self.strict) and self._holds(x, interior=False, slack=tol):
+            return Decision(Emptiness.NONEMPTY, x, t, "the LP found a boundary point")
+        return Decision(Emptiness.UNDECIDED, x, t,
+                        f"the constraints only touch (LP margin {t:.3g}); kept")
+
+    def _holds(self, x: np.ndarray, interior: bool, slack: float = 0.0) -> bool:
+        """Whether ``x`` satisfies every row: strictly if ``interior``, else up to ``slack``."""
+        values = self.A @ x - self.b
+        if interior:
+            if np.any(values >= 0.0):
+                return False
+        elif np.any(values > slack * np.maximum(1.0, np.abs(self.b))):
+            return False
+        if self.E.shape[0]:
+            return float(np.max(np.abs(self.E @ x - self.f))) <= 1e-7 * max(
+                1.0, float(np.max(np.abs(self.f))))
+        return True
