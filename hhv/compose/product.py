@@ -34,7 +34,9 @@ docs/composition.md states the semantics; in short:
 
 from __future__ import annotations
 
+import gc
 import itertools
+import operator
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
@@ -58,6 +60,8 @@ from hhv.sets.linear import Decision, Emptiness, LinearSystem
 
 #: A product mode: one mode name per component, in the system's order.
 ModeTuple = tuple[str, ...]
+
+_COUNT = operator.itemgetter(3)  # the number of disabled edges in a local options entry
 
 #: The largest product ``--no-prune`` builds.
 MAX_FULL_PRODUCT = 20_000
@@ -88,7 +92,7 @@ class Move:
         return (self.received,) if self.received else self.edge.events
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)
 class ProductEdge:
     """An edge of the product; ``via`` lists the transient modes a collapsed edge crosses.
 
@@ -351,12 +355,14 @@ class _Rows:
             dense[start:start + coefficient.shape[1]] += coefficient[row]
         return dense
 
+    def system(self) -> LinearSystem:
+        return LinearSystem.of(sum(self.variables.values()), self.rows, self.equalities)
+
     def decide(self) -> Decision | None:
         """The LP's decision, or None when no atom became a row."""
         if not self.rows and not self.equalities:
             return None
-        n = sum(self.variables.values())
-        return LinearSystem.of(n, self.rows, self.equalities).decide()
+        return self.system().decide()
 
 
 # ---------------------------------------------------------------------------------------
@@ -384,11 +390,36 @@ class Composer:
             for a in system.components]
         self.dropped: list[Dropped] = []
         self.dropped_counts = {"mode": 0, "edge": 0}
+        # for each component, the discrete inputs it reads from a driver: (driver index,
+        # table from the driver's mode to the value received)
+        self._readers = []
+        for i, a in enumerate(system.components):
+            readers = []
+            for port in a.event_inputs:
+                if self.context.is_internal(i, port.name):
+                    j = self.context.event_driver[(a.name, port.name)][0]
+                    driver = system.components[j]
+                    table = {}
+                    for m in driver.modes:
+                        probe = tuple(m if k == j else None for k in range(len(system.components)))
+                        table[m] = self.context.received(i, port.name, probe)
+                    readers.append((j, table))
+            self._readers.append(tuple(readers))
+        self._dependents = [[i for i, readers in enumerate(self._readers)
+                             if any(j == d for d, _table in readers)]
+                            for j in range(len(system.components))]
+        self._local_cache: dict = {}
+        self._pending: dict[ModeTuple, list] = {}  # local options of modes not yet expanded
+        self._cluster_by_name = {name: self.context.cluster_of[i]
+                                 for i, name in enumerate(self.context.names)}
+        # the modes of a cluster's members, picked out of a product mode
+        self._local_modes = [operator.itemgetter(*members) for members in self.context.clusters]
+        self._lp_cache: dict[tuple, Decision] = {}
 
     # -- decisions per cluster -----------------------------------------------------------
     def _invariant_block(self, k: int, mode: ModeTuple) -> Decision | None:
         members = self.context.clusters[k]
-        key = ("inv", k, tuple(mode[i] for i in members))
+        key = ("inv", k, self._local_modes[k](mode))  # edge keys start with an int
         if key not in self._block_cache:
             rows = _Rows(self.context.cluster_variables[k])
             for i in members:
@@ -399,13 +430,18 @@ class Composer:
         return self._block_cache[key]
 
     def _edge_block(self, k: int, source: ModeTuple, target: ModeTuple,
-                    moves: tuple[Move, ...]) -> Decision | None:
+                    moves: tuple[Move, ...]) -> tuple[Decision | None, bool]:
+        """The LP decision on the continuous part of ``moves`` (all in cluster k), and
+        whether they are *must* there (no continuous guard; each row of the target invariant
+        after the reset is a row of the source invariant)."""
         members = self.context.clusters[k]
-        key = ("edge", k, tuple(source[i] for i in members), tuple(id(m.edge) for m in moves))
-        if key not in self._block_cache:
+        key = (k, self._local_modes[k](source), *(id(m.edge) for m in moves))
+        found = self._block_cache.get(key)
+        if found is None:
             context = self.context
-            rows = _Rows(context.cluster_variables[k])
-            after = context.reset_map(moves, source)
+            variables = context.cluster_variables[k]
+            rows, before, after = _Rows(variables), _Rows(variables), _Rows(variables)
+            reset = context.reset_map(moves, source)
             for move in moves:
                 i = context.index[move.component]
                 for atom in move.edge.guard.atoms:
@@ -413,17 +449,29 @@ class Composer:
             for i in members:
                 a = context.automata[i]
                 for atom in a.modes[source[i]].invariant.atoms:
-                    rows.add(atom, lambda e, i=i: context.qualified(i, e, source))
+                    before.add(atom, lambda e, i=i: context.qualified(i, e, source))
                 for atom in a.modes[target[i]].invariant.atoms:
-                    rows.add(atom, lambda e, i=i: substitute(
-                        context.qualified(i, e, target), after))
-            self._block_cache[key] = self._solve(rows)
-        return self._block_cache[key]
+                    after.add(atom, lambda e, i=i: substitute(
+                        context.qualified(i, e, target), reset))
+            known = {_row_key(r) for r in before.rows}
+            must = (not any(m.edge.guard.continuous for m in moves) and not after.undecided
+                    and not after.equalities and all(_row_key(r) in known for r in after.rows))
+            combined = _Rows(variables, rows.rows + before.rows + after.rows,
+                             rows.equalities + before.equalities + after.equalities,
+                             rows.undecided + before.undecided + after.undecided)
+            found = self._block_cache[key] = (self._solve(combined), must)
+        return found
 
     def _solve(self, rows: _Rows) -> Decision | None:
-        decision = rows.decide()
+        decision = None
+        if rows.rows or rows.equalities:
+            system = rows.system()
+            key = system.key()
+            decision = self._lp_cache.get(key)
+            if decision is None:
+                decision = self._lp_cache[key] = system.decide()
+                self.lp_solved += 1
         if decision is not None:
-            self.lp_solved += 1
             if rows.undecided and decision.status is not Emptiness.EMPTY:
                 decision = Decision(Emptiness.UNDECIDED, decision.point, decision.margin,
                                     "not decided: nonlinear or non-polyhedral atom "
@@ -454,39 +502,78 @@ class Composer:
         if self.explain:
             self.dropped.append(Dropped(kind, item, reason))
 
-    def options(self, mode: ModeTuple) -> tuple[list[list[Move]], list[Move]]:
+    def _local(self, i: int, mode: ModeTuple):
+        """Component i's (urgent, spontaneous, disabled) in ``mode``, cached by its local
+        view: its own mode and the values its discrete inputs receive."""
+        readers = self._readers[i]
+        if not readers:
+            local = (i, mode[i])
+        elif len(readers) == 1:
+            j, table = readers[0]
+            local = (i, mode[i], table[mode[j]])
+        else:
+            local = (i, mode[i], *[table[mode[j]] for j, table in readers])
+        found = self._local_cache.get(local)
+        if found is None:
+            found = self._local_cache[local] = self._local_options(i, mode)
+        return found
+
+    def _entries(self, mode: ModeTuple, parent: ModeTuple | None = None,
+                 moves: tuple[Move, ...] = ()) -> list:
+        """The local options of every component in ``mode``; from a parent mode only the
+        components that moved, or read a component that moved, are looked up again."""
+        if parent is None:
+            return [self._local(i, mode) for i in range(len(mode))]
+        entries = list(self._pending[parent])
+        changed = set()
+        for move in moves:
+            j = self.context.index[move.component]
+            changed.add(j)
+            changed.update(self._dependents[j])
+        for i in changed:
+            entries[i] = self._local(i, mode)
+        return entries
+
+    def options(self, mode: ModeTuple, entries: list) -> tuple[list, list[Move]]:
         """Per component, its enabled urgent moves; and all enabled spontaneous moves."""
-        context = self.context
-        urgent: list[list[Move]] = []
-        spontaneous: list[Move] = []
-        for i, a in enumerate(context.automata):
-            forced: list[Move] = []
-            for edge in self._edges_from[i][mode[i]]:
-                conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
-                ok, received, internal = True, None, False
-                for condition in conditions:
-                    holds, value = _discrete_ok(context, i, condition, mode)
-                    internal = internal or context.is_internal(i, condition.port)
-                    if condition is edge.trigger:
-                        received = value
-                    if not holds:
-                        ok = False
-                        if self.explain:
-                            self._drop("edge", f"{a.name}: {edge.source} -> {edge.target} "
-                                       f"from {_label(mode)}",
-                                       f"{condition.port} {'has no value' if value is None else 'is ' + value}"
-                                       f" here; the edge needs {_needs(condition)}")
-                        else:
-                            self.dropped_counts["edge"] += 1
-                        break
-                if not ok:
-                    continue
-                if edge.source == edge.target and not edge.reset:
-                    continue  # an identity self-loop: the same as staying
-                move = Move(a.name, edge, internal and not edge.guard.continuous, received)
-                (forced if move.urgent else spontaneous).append(move)
-            urgent.append(forced)
+        urgent = [entry[0] for entry in entries if entry[0]]
+        spontaneous = [move for entry in entries if entry[1] for move in entry[1]]
+        self.dropped_counts["edge"] += sum(map(_COUNT, entries))
+        if self.explain:
+            for i, (_forced, _free, disabled, _count) in enumerate(entries):
+                for edge, condition, value in disabled:
+                    self.dropped.append(Dropped(
+                        "edge", f"{self.context.names[i]}: {edge.source} -> {edge.target} "
+                        f"from {_label(mode)}", f"{condition.port} "
+                        f"{'has no value' if value is None else 'is ' + value} here; the "
+                        f"edge needs {_needs(condition)}"))
         return urgent, spontaneous
+
+    def _local_options(self, i: int, mode: ModeTuple):
+        """Component i's urgent and spontaneous moves, its disabled edges and their count,
+        which depend only on its mode and the values its discrete inputs receive."""
+        context = self.context
+        a = context.automata[i]
+        forced: list[Move] = []
+        free: list[Move] = []
+        disabled = []
+        for edge in self._edges_from[i][mode[i]]:
+            conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
+            ok, received, internal = True, None, False
+            for condition in conditions:
+                holds, value = _discrete_ok(context, i, condition, mode)
+                internal = internal or context.is_internal(i, condition.port)
+                if condition is edge.trigger:
+                    received = value
+                if not holds:
+                    ok = False
+                    disabled.append((edge, condition, value))
+                    break
+            if not ok or (edge.source == edge.target and not edge.reset):
+                continue  # disabled, or an identity self-loop: the same as staying
+            move = Move(a.name, edge, internal and not edge.guard.continuous, received)
+            (forced if move.urgent else free).append(move)
+        return tuple(forced), tuple(free), tuple(disabled), len(disabled)
 
     def successors(self, mode: ModeTuple) -> Iterable[tuple[ModeTuple, tuple[Move, ...]]]:
         """Candidate product edges from ``mode``, (target, moves), before the LP.
@@ -495,8 +582,7 @@ class Composer:
         one takes one (all together) and nothing else moves; elsewhere one
         spontaneous move is taken at a time.
         """
-        urgent, spontaneous = self.options(mode)
-        forced = [moves for moves in urgent if moves]
+        forced, spontaneous = self.options(mode, self._pending[mode])
         index = self.context.index
         steps = itertools.product(*forced) if forced else ((move,) for move in spontaneous)
         for moves in steps:
@@ -505,43 +591,43 @@ class Composer:
                 target[index[move.component]] = move.edge.target
             yield tuple(target), moves
 
-    def edge_decision(self, source: ModeTuple, target: ModeTuple,
-                      moves: tuple[Move, ...]) -> Decision | None:
-        clusters = sorted({self.context.cluster_of[self.context.index[m.component]]
-                           for m in moves})
-        return self._combine([self._edge_block(k, source, target, moves) for k in clusters])
+    def _target_invariant(self, target: ModeTuple, moves: tuple[Move, ...]) -> Decision | None:
+        """The invariant of ``target`` in the clusters the moves touch; the other clusters
+        keep their modes, whose invariants were nonempty in the source."""
+        if len(moves) == 1:
+            return self._invariant_block(self._cluster_by_name[moves[0].component], target)
+        clusters = sorted({self._cluster_by_name[m.component] for m in moves})
+        return self._combine([self._invariant_block(k, target) for k in clusters])
 
-    def is_must(self, moves: tuple[Move, ...], source: ModeTuple, target: ModeTuple) -> bool:
-        """No continuous guard, and in every cluster a move touches, each row of the
-        target invariant (after substitution and reset) is a row of the source one."""
-        if any(m.edge.guard.continuous for m in moves):
-            return False
-        clusters = {self.context.cluster_of[self.context.index[m.component]] for m in moves}
-        return all(self._must_block(k, source, target, moves) for k in clusters)
-
-    def _must_block(self, k: int, source: ModeTuple, target: ModeTuple,
-                    moves: tuple[Move, ...]) -> bool:
-        members = self.context.clusters[k]
-        key = ("must", k, tuple(source[i] for i in members), tuple(id(m.edge) for m in moves))
-        if key not in self._block_cache:
-            context = self.context
-            before = _Rows(context.cluster_variables[k])
-            after = _Rows(context.cluster_variables[k])
-            reset = context.reset_map(moves, source)
-            for i in members:
-                a = context.automata[i]
-                for atom in a.modes[source[i]].invariant.atoms:
-                    before.add(atom, lambda e, i=i: context.qualified(i, e, source))
-                for atom in a.modes[target[i]].invariant.atoms:
-                    after.add(atom, lambda e, i=i: substitute(
-                        context.qualified(i, e, target), reset))
-            known = {_row_key(r) for r in before.rows}
-            self._block_cache[key] = (not after.undecided and not after.equalities
-                                      and all(_row_key(r) in known for r in after.rows))
-        return self._block_cache[key]
+    def edge_info(self, source: ModeTuple, target: ModeTuple,
+                  moves: tuple[Move, ...]) -> tuple[Decision | None, bool]:
+        """The LP decision on the edge's continuous part and whether it is a must edge."""
+        if len(moves) == 1:
+            return self._edge_block(self._cluster_by_name[moves[0].component], source, target,
+                                    moves)
+        groups: dict[int, list[Move]] = {}
+        for move in moves:
+            groups.setdefault(self._cluster_by_name[move.component], []).append(move)
+        parts = [self._edge_block(k, source, target, tuple(group))
+                 for k, group in sorted(groups.items())]
+        return self._combine([d for d, _must in parts]), all(must for _d, must in parts)
 
     def build(self) -> Product:
-        """Explore from Init; returns the product of reachable, nonempty modes."""
+        """Explore from Init; returns the product of reachable, nonempty modes.
+
+        The cyclic garbage collector is paused meanwhile: the exploration only
+        allocates objects it keeps, and the collector's passes over them cost a
+        fifth of the time on large products (benchmarks/bench_compose.py).
+        """
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._build()
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _build(self) -> Product:
         start = time.perf_counter()
         context = self.context
         initial: list[ModeTuple] = []
@@ -560,6 +646,7 @@ class Composer:
         frontier = list(initial)
         for mode in frontier:
             modes[mode] = None
+            self._pending[mode] = self._entries(mode)
             if self.on_mode:
                 self.on_mode(mode)
         position = 0
@@ -568,34 +655,35 @@ class Composer:
             position += 1
             urgent = None
             for target, moves in self.successors(mode):
-                urgent = urgent or next((m.text for m in moves if m.urgent), None)
-                text = " | ".join(m.text for m in moves)
+                if urgent is None and moves[0].urgent:
+                    urgent = moves[0].text
                 if target in rejected:
-                    self._drop("edge", f"{_label(mode)} -> {_label(target)} [{text}]",
+                    self._drop("edge", _edge_label(mode, target, moves),
                                f"target mode dropped: {rejected[target]}")
                     continue
                 if target not in modes:
-                    decision = self.invariant(target)
+                    decision = self._target_invariant(target, moves)
                     if decision is not None and decision.status is Emptiness.EMPTY:
                         rejected[target] = f"invariant empty ({decision.reason})"
                         self._drop("mode", _label(target), rejected[target])
-                        self._drop("edge", f"{_label(mode)} -> {_label(target)} [{text}]",
+                        self._drop("edge", _edge_label(mode, target, moves),
                                    f"target mode dropped: {rejected[target]}")
                         continue
-                decision = self.edge_decision(mode, target, moves)
+                decision, must = self.edge_info(mode, target, moves)
                 if decision is not None and decision.status is Emptiness.EMPTY:
-                    self._drop("edge", f"{_label(mode)} -> {_label(target)} [{text}]",
+                    self._drop("edge", _edge_label(mode, target, moves),
                                "guard empty within the source invariant and the target "
                                f"invariant after the reset: {decision.reason}")
                     continue
-                edges.append(ProductEdge(mode, target, moves, decision,
-                                         self.is_must(moves, mode, target)))
+                edges.append(ProductEdge(mode, target, moves, decision, must))
                 if target not in modes:
                     modes[target] = None
+                    self._pending[target] = self._entries(target, mode, moves)
                     frontier.append(target)
                     if self.on_mode:
                         self.on_mode(target)
             modes[mode] = urgent
+            del self._pending[mode]
         product = Product(self.system, context.names, initial, modes, edges, self.dropped,
                           dict(self.dropped_counts), full_size=full_product_size(self.system),
                           lp_solved=self.lp_solved)
@@ -625,6 +713,10 @@ def _row_key(row) -> tuple:
     a, b, strict = row
     scale = float(np.linalg.norm(a)) or 1.0
     return (tuple(np.round(a / scale, 12)), round(b / scale, 12), bool(strict))
+
+
+def _edge_label(source: ModeTuple, target: ModeTuple, moves: tuple[Move, ...]) -> str:
+    return f"{_label(source)} -> {_label(target)} [{' | '.join(m.text for m in moves)}]"
 
 
 def _needs(condition: DiscreteCondition) -> str:

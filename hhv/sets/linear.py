@@ -69,6 +69,11 @@ class LinearSystem:
     def dim(self) -> int:
         return self.A.shape[1]
 
+    def key(self) -> tuple:
+        """The exact data of the system, to recognise one already decided."""
+        return (self.A.shape, self.A.tobytes(), self.b.tobytes(), self.strict.tobytes(),
+                self.E.shape, self.E.tobytes(), self.f.tobytes())
+
     def decide(self) -> Decision:
         """Is the set empty? See the module docstring for the rule."""
         n = self.dim
