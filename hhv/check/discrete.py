@@ -412,14 +412,15 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the edges out of "
                        f"{_labels(unsure[:1])} have continuous guards; whether one is always "
                        "enabled needs reachability analysis", method=method)
-    goal = set(stuck)
-    path = next((p for p in (kripke.path(i, set(kripke.nodes), goal)
-                             for i in product.initial) if p), None)
-    replay = _replay(system, product, kripke, path)
-    if replay is not None:
-        return _result(model, prop, Verdict.VIOLATED, start, f"{note}; deadlock in "
-                       f"{_labels(path[-1:])}, reached at time 0 by {_labels(path)}",
-                       replay, method=method)
+    paths = [p for p in (kripke.path(i, set(kripke.nodes), {m})
+                         for m in stuck for i in product.initial) if p]
+    for path in sorted(paths, key=len):
+        replay = _replay(system, product, kripke, path)
+        if replay is not None:
+            return _result(model, prop, Verdict.VIOLATED, start, f"{note}; deadlock in "
+                           f"{_labels(path[-1:])}, reached at time 0 by {_labels(path)}",
+                           replay, method=method)
+    path = min(paths, key=len)
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible deadlock in "
                    f"{_labels(path[-1:])} after {_labels(path)}: only timing can tell whether "
                    "it is reached (untimed abstraction)",

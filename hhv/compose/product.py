@@ -81,7 +81,9 @@ class Move:
         e = self.edge
         trigger = ""
         if e.trigger is not None:
-            trigger = f" on {self.received}" if self.received else f" on {e.trigger.text}"
+            values = sorted(e.trigger.values)
+            written = values[0] if len(values) == 1 else "{" + ", ".join(values) + "}"
+            trigger = f" on {self.received or written}"
         guard = f" when {e.guard.text}" if e.guard.atoms else ""
         return f"{self.component}: {e.source} -> {e.target}{trigger}{guard}"
 

@@ -14,8 +14,9 @@ something that might be nonempty:
 * ``NONEMPTY``: t* > 0 and the LP's point satisfies every row, strict ones
   strictly, when checked again in numpy; or t* = 0 with no strict rows and
   the point checked;
-* ``EMPTY``: t* < -tol (tol = 1e-7 times the scale of b) or E x = f has no
-  solution (least-squares residual above tol);
+* ``EMPTY``: t* < -10 tol (tol = 1e-7 times the scale of b), or E x = f has no
+  solution (least-squares residual above tol), or t* is about 0 and a Motzkin
+  certificate (multipliers found by LP) checks in exact rational arithmetic;
 * ``UNDECIDED``: everything else (touching strict rows, solver trouble).
 """
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from fractions import Fraction
 
 import numpy as np
 from scipy.optimize import linprog
@@ -112,15 +114,47 @@ class LinearSystem:
             return Decision(Emptiness.UNDECIDED, None, None,
                             f"the LP solver stopped: {result.message}")
         x, t = result.x[:n], float(result.x[-1])
-        if t < -tol:
+        if t < -10 * tol:
             return Decision(Emptiness.EMPTY, None, t,
                             f"no point satisfies all constraints (LP margin {t:.3g})")
         if t > tol and self._holds(x, interior=True):
             return Decision(Emptiness.NONEMPTY, x, t, "the LP found an interior point")
         if not np.any(self.strict) and self._holds(x, interior=False, slack=tol):
             return Decision(Emptiness.NONEMPTY, x, t, "the LP found a boundary point")
+        if self._motzkin_certificate():
+            return Decision(Emptiness.EMPTY, None, t, "the constraints only touch, and a "
+                            "Motzkin certificate checked in exact arithmetic shows the strict "
+                            "ones cannot all hold")
         return Decision(Emptiness.UNDECIDED, x, t,
                         f"the constraints only touch (LP margin {t:.3g}); kept")
+
+    def _motzkin_certificate(self) -> bool:
+        """Multipliers y >= 0 (rows), z (equalities) with A'y + E'z = 0, b'y + f'z <= 0 and
+        y > 0 on some strict row prove the set empty (Motzkin's transposition theorem).
+        They are found by LP, rounded to fractions and checked exactly."""
+        strict = np.flatnonzero(self.strict)
+        m, p = self.A.shape[0], self.E.shape[0]
+        if strict.size == 0:
+            return False
+        A_eq = np.hstack([self.A.T, self.E.T])
+        normalise = np.zeros((1, m + p))
+        normalise[0, strict] = 1.0
+        result = linprog(np.zeros(m + p),
+                         A_ub=np.concatenate([self.b, self.f])[None, :], b_ub=[0.0],
+                         A_eq=np.vstack([A_eq, normalise]),
+                         b_eq=np.append(np.zeros(self.dim), 1.0),
+                         bounds=[(0, None)] * m + [(None, None)] * p, method="highs")
+        if result.status != 0:
+            return False
+        y = [Fraction(v).limit_denominator(10**6) for v in result.x]
+        y = [max(v, Fraction(0)) if k < m else v for k, v in enumerate(y)]
+        rows = [[Fraction(float(a)) for a in row] for row in np.vstack([self.A, self.E])]
+        bounds = [Fraction(float(v)) for v in np.concatenate([self.b, self.f])]
+        for column in range(self.dim):
+            if sum(y[k] * rows[k][column] for k in range(m + p)) != 0:
+                return False
+        return (sum(y[k] * bounds[k] for k in range(m + p)) <= 0
+                and any(y[k] > 0 for k in strict))
 
     def _holds(self, x: np.ndarray, interior: bool, slack: float = 0.0) -> bool:
         """Whether ``x`` satisfies every row: strictly if ``interior``, else up to ``slack``."""

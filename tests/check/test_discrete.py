@@ -1,0 +1,160 @@
+"""Discrete properties on the untimed product: verdicts only where the abstraction is
+sound, witnesses that replay, and no false `proved` when timing decides."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from hhv.check.runner import check_file
+from hhv.check.verdict import Verdict
+from hhv.errors import Code, SpecError
+from hhv.lang.loader import load
+
+# A clock x runs in `a`; `b` is entered by an external event, `c` only when x >= 5, and
+# `d` (a dead end) by an event from `b`. Init: x = 0.
+SYSTEM = """\
+automaton M {
+  state x;
+  input event e : {go, jump, stuck};
+  mode a { flow { der(x) = 1; } %(a_inv)s }
+  mode b { flow { der(x) = 0; } edge_b_placeholder }
+  mode c { flow { der(x) = 0; } }
+  mode d { flow { der(x) = 0; } }
+  initial a { x in point(0); }
+  edge a -> b on go;
+  edge b -> a on go;
+  edge a -> c when x >= 5;
+  edge b -> d on stuck;
+}
+automaton N {
+  input event v : {a, b, c, d};
+  mode n1 { }
+  mode n2 { }
+  initial n1 { }
+  edge n1 -> n2 on {c};
+}
+system S = M || N {
+  connect M.v_M -> N.v;
+}
+"""
+
+
+def results(tmp_path, properties: str, a_inv: str = ""):
+    text = SYSTEM.replace("edge_b_placeholder", "") % {"a_inv": a_inv}
+    # M sends its mode to N
+    text = text.replace("  input event e : {go, jump, stuck};",
+                        "  input event e : {go, jump, stuck};\n  output event v_M = mode;")
+    path = tmp_path / "s.hhv"
+    path.write_text(text + textwrap.dedent(properties))
+    return {r.property: r for r in check_file(path)}
+
+
+def test_existential_witness_at_time_zero_is_proved_and_replays(tmp_path):
+    found = results(tmp_path, "property reach_b on S: ctl EF M in b;\n")["reach_b"]
+    assert found.verdict is Verdict.PROVED and "untimed abstraction" in found.message
+    witness = found.witness
+    assert witness["kind"] == "zero-time run"
+    assert witness["initial_values"]["M.x"] == [0.0]
+    steps = witness["steps"]
+    assert [(s["from"]["M"], s["to"]["M"]) for s in steps] == [("a", "b")]
+    assert all(s["time_s"] == 0.0 for s in steps) and steps[0]["events"] == ["go"]
+
+
+def test_a_witness_that_needs_time_is_unknown_not_proved(tmp_path):
+    # c needs x >= 5, and x = 0 at time 0: the untimed path exists, the zero-time run not
+    found = results(tmp_path, "property reach_c on S: ctl EF M in c;\n")["reach_c"]
+    assert found.verdict is Verdict.UNKNOWN
+    assert "only timing can tell" in found.message
+    assert found.witness["kind"] == "possible path"
+
+
+def test_unreachable_in_the_abstraction_is_violated(tmp_path):
+    # the invariant x <= 1 of a makes a -> c (x >= 5) empty: c cannot be reached at all
+    found = results(tmp_path, "property reach_c on S: ctl EF M in c;\n",
+                    a_inv="inv { x <= 1; }")["reach_c"]
+    assert found.verdict is Verdict.VIOLATED
+    assert "exhaustive" in found.message
+
+
+def test_universal_property_proved_and_refuted(tmp_path):
+    found = results(tmp_path, """\
+        property never_n2 on S: ctl AG not N in n2;
+        property safe on S: ctl AG not M in d;
+        property order on S: ctl not E[ not M in b U M in d ];
+        """)
+    # N moves to n2 only when M is in c, which needs timing: the abstraction says n2 is
+    # possible, so AG not n2 is not proved; the counterexample needs x >= 5: unknown
+    assert found["never_n2"].verdict is Verdict.UNKNOWN
+    # d is reached at time 0 by go, stuck: a replayable counterexample
+    assert found["safe"].verdict is Verdict.VIOLATED
+    assert [s["to"]["M"] for s in found["safe"].witness["steps"]] == ["b", "d"]
+    # d is only entered from b: proved on every path
+    assert found["order"].verdict is Verdict.PROVED
+
+
+def test_mixed_quantifiers_are_unknown(tmp_path):
+    found = results(tmp_path, "property mixed on S: ctl AG EF M in a;\n")["mixed"]
+    assert found.verdict is Verdict.UNKNOWN and "mixes" in found.message
+
+
+def test_liveness_that_needs_time_is_unknown(tmp_path):
+    # the abstraction may stay in a forever (time passes there)
+    found = results(tmp_path, "property leaves on S: ctl AF M in b;\n")["leaves"]
+    assert found.verdict is Verdict.UNKNOWN
+
+
+def test_deadlock_found_with_a_replayable_witness(tmp_path):
+    found = results(tmp_path, """\
+        property dl on S: deadlock_free;
+        property dl_except on S: deadlock_free except M in {c, d};
+        """)
+    assert found["dl"].verdict is Verdict.VIOLATED
+    assert found["dl"].witness["steps"][-1]["to"]["M"] in ("d",)
+    # without d and c, every mode has an event edge (b -> a on go, a -> b on go)
+    assert found["dl_except"].verdict is Verdict.PROVED
+
+
+def test_entering_requires(tmp_path):
+    found = results(tmp_path, """\
+        property d_on_stuck on S: entering M in d requires stuck;
+        property b_on_jump on S: entering M in b requires {jump};
+        """)
+    assert found["d_on_stuck"].verdict is Verdict.PROVED
+    assert found["b_on_jump"].verdict is Verdict.VIOLATED
+    assert found["b_on_jump"].witness["steps"][0]["events"] == ["go"]
+
+
+def test_case_study_properties(mission, formation, specs_dir):
+    verdicts = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
+    assert verdicts["emergency_only_on_fault"].verdict is Verdict.PROVED
+    assert verdicts["emergency_reachable"].verdict is Verdict.PROVED
+    steps = verdicts["emergency_reachable"].witness["steps"]
+    assert "Fault" in steps[0]["events"] and steps[-1]["to"]["MissionSupervisor"] == \
+        "Emergency_s"
+    values = verdicts["emergency_reachable"].witness["initial_values"]
+    assert np.allclose(values["Regulation.x_in"], 0) and values["MissionSupervisor.ts"] == [0]
+    assert verdicts["task_order"].verdict is Verdict.PROVED
+    assert verdicts["tasks_reachable"].verdict is Verdict.UNKNOWN  # the clocks decide
+    assert verdicts["no_deadlock"].verdict is Verdict.PROVED
+    verdicts = {r.property: r for r in check_file(specs_dir / "formation.hhv")}
+    assert verdicts["consistent"].verdict is Verdict.PROVED
+    assert verdicts["no_deadlock"].verdict is Verdict.PROVED
+    for result in verdicts.values():
+        assert result.method != "" and result.message
+
+
+@pytest.mark.parametrize("text, code", [
+    ("property p on S: ctl EF M.x >= 1;\n", Code.BAD_TEMPORAL),
+    ("property p on S: entering M in b requires {nope};\n", Code.UNKNOWN_EVENT),
+    ("property p on S: ctl EF M in q;\n", Code.UNKNOWN_MODE),
+])
+def test_bad_discrete_properties(tmp_path, text, code):
+    with pytest.raises(SpecError) as info:
+        path = tmp_path / "s.hhv"
+        base = SYSTEM.replace("edge_b_placeholder", "") % {"a_inv": ""}
+        base = base.replace("  input event e : {go, jump, stuck};",
+                            "  input event e : {go, jump, stuck};\n  output event v_M = mode;")
+        path.write_text(base + text)
+        load(path)
+    assert info.value.diagnostics[0].code is code

@@ -1,0 +1,232 @@
+"""The composition operator (Definition 3.2) on a hand-made example worked out below, and
+on the case study: input substitution, pruning with reasons, urgency and collapse, the
+counting hook, and the full product."""
+
+import itertools
+
+import networkx as nx
+import numpy as np
+
+from hhv.compose.product import (
+    Composer,
+    compose,
+    composed_flows,
+    composed_invariant,
+    full_product,
+    full_product_size,
+)
+from hhv.lang.loader import load
+from hhv.model.expr import affine_form
+
+# A controller C and a plant P. C sends the level cmd (go in push, stop in rest, nothing in
+# wait) and the signal u; P sends y = x back.
+#
+# Worked out by hand, from (wait, idle):
+#   (wait, idle) --start--> (push, idle)           C moves; P has no command yet
+#   (push, idle) --go-->    (push, run)            transient: P's idle -> run is urgent
+#   (push, run)  --c >= 5 or halt--> (rest, run)   two edges of C; P's run -> run on go is
+#                                                  an identity self-loop, the same as staying
+#   (rest, run)  --stop-->  (rest, idle)           transient
+#   (rest, idle) --start--> (push, idle)
+# (wait, run) is never reached. In (push, run): x' = -x + u with u = c, and c' = 1; in
+# (rest, run): x' = -x (u = 0) and c' = -y = -x.
+EXAMPLE = """\
+automaton C {
+  state c;
+  input signal y;
+  input event ext : {start, halt};
+  output signal u;
+  output event cmd : {go, stop};
+  mode wait { flow { der(c) = 0; } output { u = 0; } }
+  mode push { flow { der(c) = 1; } inv { c %(push_inv)s 5; } output { cmd = go; u = c; } }
+  mode rest { flow { der(c) = -y; } %(rest_inv)s output { cmd = stop; u = %(rest_u)s; } }
+  initial wait { c in point(0); }
+  edge wait -> push on start;
+  edge push -> rest when c >= 5;
+  edge push -> rest on halt;
+  edge rest -> push on start reset { c := 0; };
+}
+automaton P {
+  state x;
+  input signal u;
+  input event cmd : {go, stop};
+  output signal y = x;
+  mode idle { flow { der(x) = 0; } }
+  mode run { flow { der(x) = -x + u; } inv { x <= 10; } }
+  initial idle { x in point(0); }
+  edge idle -> run on go;
+  edge run -> idle on stop%(stop_guard)s;
+  edge run -> run on go;
+}
+system S = C || P;
+"""
+
+
+def example(tmp_path, push_inv="<=", rest_inv="", stop_guard="", rest_u="0"):
+    path = tmp_path / "example.hhv"
+    path.write_text(EXAMPLE % {"push_inv": push_inv, "rest_inv": rest_inv,
+                               "stop_guard": stop_guard, "rest_u": rest_u})
+    return load(path).system("S")
+
+
+def pairs(product):
+    return sorted((e.source, e.target) for e in product.edges)
+
+
+def test_product_modes_and_edges_as_worked_out(tmp_path):
+    product = compose(example(tmp_path), collapse=False)
+    assert product.initial == [("wait", "idle")]
+    assert set(product.modes) == {("wait", "idle"), ("push", "idle"), ("push", "run"),
+                                  ("rest", "run"), ("rest", "idle")}
+    transient = {m for m, urgent in product.modes.items() if urgent is not None}
+    assert transient == {("push", "idle"), ("rest", "run")}
+    assert pairs(product) == sorted([
+        (("wait", "idle"), ("push", "idle")), (("push", "idle"), ("push", "run")),
+        (("push", "run"), ("rest", "run")), (("push", "run"), ("rest", "run")),
+        (("rest", "run"), ("rest", "idle")), (("rest", "idle"), ("push", "idle"))])
+    assert product.full_size == 6 == full_product_size(product.system)
+    # the urgent move reads the command of the source mode (Def. 3.2: h_21(v_2, x_2))
+    step = next(e for e in product.edges if e.source == ("push", "idle"))
+    assert [m.text for m in step.moves] == ["P: idle -> run on go"]
+
+
+def test_collapse_joins_chains_through_transient_modes(tmp_path):
+    product = compose(example(tmp_path))
+    assert set(product.modes) == {("wait", "idle"), ("push", "run"), ("rest", "idle")}
+    assert pairs(product) == sorted([
+        (("wait", "idle"), ("push", "run")), (("push", "run"), ("rest", "idle")),
+        (("push", "run"), ("rest", "idle")), (("rest", "idle"), ("push", "run"))])
+    first = next(e for e in product.edges if e.source == ("wait", "idle"))
+    assert first.events == ("start", "go") and first.via == (("push", "idle"),)
+    # every dropped item has one reason: 2 transient modes, and the disabled edges
+    assert product.dropped_counts["mode"] == 2
+    assert len(product.dropped) == sum(product.dropped_counts.values())
+    assert len({(d.kind, d.item) for d in product.dropped}) == len(product.dropped)
+
+
+def test_inputs_are_replaced_by_the_other_components_outputs(tmp_path):
+    system = example(tmp_path)
+    flows = composed_flows(system, ("push", "run"))
+    x = affine_form(flows["P.x"])
+    assert x.coefficient("P.x", 1)[0, 0] == -1.0 and x.coefficient("C.c", 1)[0, 0] == 1.0
+    assert x.constant[0, 0] == 0.0 and set(x.coefficients) == {"P.x", "C.c"}
+    c = affine_form(flows["C.c"])
+    assert c.constant[0, 0] == 1.0 and not any(np.any(v) for v in c.coefficients.values())
+    rest = composed_flows(system, ("rest", "run"))
+    assert affine_form(rest["P.x"]).coefficient("C.c", 1)[0, 0] == 0.0   # u = 0
+    c = affine_form(rest["C.c"])                                           # c' = -y = -x
+    assert c.coefficient("P.x", 1)[0, 0] == -1.0 and c.coefficient("C.c", 1)[0, 0] == 0.0
+    invariant = composed_invariant(system, ("push", "run"))
+    assert sorted(atom.text for _component, atom, _lhs, _rhs in invariant) == [
+        "c <= 5", "x <= 10"]
+
+
+def test_empty_guard_is_pruned_with_its_reason(tmp_path):
+    # with c < 5 in push, the guard c >= 5 of push -> rest can never hold
+    product = compose(example(tmp_path, push_inv="<"), collapse=False)
+    kept = [e for e in product.edges if e.source == ("push", "run")]
+    assert [m.text for e in kept for m in e.moves] == ["C: push -> rest on halt"]
+    reasons = [d for d in product.dropped if "push -> rest when c >= 5" in d.item]
+    assert len(reasons) == 1 and reasons[0].kind == "edge"
+    assert "guard empty" in reasons[0].reason
+
+
+def test_guard_empty_only_after_substitution_is_pruned(tmp_path):
+    # P's guard reads its input u, which is C's output map: u = 0 in rest, so u >= 100
+    # never holds there; only replacing u by the output map decides it.
+    product = compose(example(tmp_path, stop_guard=" when u >= 100"), collapse=False)
+    assert ("rest", "idle") not in product.modes
+    assert any("guard empty" in d.reason for d in product.dropped
+               if "run -> idle" in d.item)
+
+
+def test_mode_with_empty_invariant_is_dropped(tmp_path):
+    # rest requires y >= 20, i.e. x >= 20, while run requires x <= 10
+    product = compose(example(tmp_path, rest_inv="inv { y >= 20; }"), collapse=False)
+    assert ("rest", "run") not in product.modes
+    dropped = [d for d in product.dropped if d.kind == "mode"]
+    assert [d.item for d in dropped] == ["(rest, run)"]
+    assert "invariant empty" in dropped[0].reason
+
+
+def test_guards_nonlinear_after_substitution_are_kept_and_marked(tmp_path):
+    # u >= 2 is linear in P, but u = sin(c) in rest: the LP cannot decide it
+    product = compose(example(tmp_path, stop_guard=" when u >= 2", rest_u="sin(c)"),
+                      collapse=False)
+    edge = next(e for e in product.edges if e.moves[0].component == "P"
+                and e.source == ("rest", "run"))
+    assert edge.decision.status.value == "undecided"
+    assert "not decided" in edge.decision.reason
+
+
+def test_counting_hook_sees_only_reachable_modes(tmp_path, formation, mission):
+    for system in (example(tmp_path), formation.system("Formation"),
+                   mission.system("Mission")):
+        constructed = []
+        product = Composer(system, on_mode=constructed.append).build()
+        assert len(constructed) == len(set(constructed)) == len(product.modes)
+        graph = product.graph()
+        reachable = set().union(*(nx.descendants(graph, m) | {m} for m in product.initial))
+        assert set(constructed) == reachable
+        assert len(constructed) < product.full_size
+
+
+def test_pruned_product_is_a_subgraph_of_the_full_product(tmp_path, formation):
+    for system in (example(tmp_path), formation.system("Formation")):
+        full = full_product(system)
+        assert len(full.modes) == full.full_size
+        pruned = compose(system, collapse=False)
+        assert set(pruned.modes) <= set(full.modes)
+        assert set(pairs(pruned)) <= set(pairs(full))
+
+
+def _stable_sequences(product, start, length):
+    """Sequences of ``length`` stable modes along paths from ``start`` (transient modes,
+    where no time passes, left out)."""
+    graph = product.graph()
+    found = set()
+    stack = [((start,), start)]
+    while stack:
+        sequence, mode = stack.pop()
+        if len(sequence) == length:
+            found.add(sequence)
+            continue
+        for _u, target in graph.out_edges(mode):
+            if product.modes[target] is None:
+                stack.append((sequence + (target,), target))
+            else:
+                stack.append((sequence, target))
+    return found
+
+
+def test_collapse_keeps_every_behaviour(tmp_path, formation, mission):
+    """The runs of the collapsed product are those of the product, seen at the modes
+    where time passes: the same sequences of stable modes, edge for edge."""
+    for system in (example(tmp_path), formation.system("Formation"),
+                   mission.system("Mission")):
+        raw = compose(system, collapse=False)
+        collapsed = raw.collapsed()
+        assert all(raw.modes[m] is None for m in raw.initial)  # the examples start stable
+        for start, length in itertools.product(raw.initial, (2, 3, 4)):
+            assert _stable_sequences(raw, start, length) == \
+                _stable_sequences(collapsed, start, length)
+
+
+def test_formation_is_figure_14(formation):
+    product = compose(formation.system("Formation"))
+    assert set(product.modes) == {
+        ("Start_s", "Start_p", "start"), ("Hover_s", "Hover_p", "vc"),
+        ("ReachFormation_s", "ReachFormation_p", "pc"),
+        ("KeepFormation_s", "KeepFormation_p", "pc"),
+        ("CollisionAvoidance_s", "CollisionAvoidance_p", "pc"), ("End_s", "Hover_p", "vc")}
+    for _s, planner, regulation in product.modes:
+        assert (planner == "Hover_p") == (regulation == "vc") or planner == "Start_p"
+    assert len(product.edges) == 9 and product.full_size == 90
+
+
+def test_mission_has_one_stable_mode_per_task(mission):
+    product = compose(mission.system("Mission"))
+    assert [m[0] for m in product.modes] == [
+        "Start_s", "Ascend_s", "Emergency_s", "Hover1_s", "PathZ_s", "Vel_s", "PathC_s",
+        "Hover2_s", "Descend_s", "Hover3_s"]
+    assert product.full_size == 240 and not product.notes
