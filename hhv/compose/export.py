@@ -15,7 +15,7 @@ def product_json(product: Product) -> dict:
                    "initial": mode in product.initial,
                    "transient": product.modes[mode] is not None}
                   for mode in product.modes],
-        "edges": [_edge_json(ids, e) for e in product.edges],
+        "edges": [_edge_json(ids, product.components, e) for e in product.edges],
         "pruned": {"modes": product.dropped_counts["mode"],
                    "edges": product.dropped_counts["edge"],
                    "reasons": [{"kind": d.kind, "item": d.item, "reason": d.reason}
@@ -27,14 +27,14 @@ def product_json(product: Product) -> dict:
     }
 
 
-def _edge_json(ids, edge: ProductEdge) -> dict:
+def _edge_json(ids, components, edge: ProductEdge) -> dict:
     return {
         "source": ids[edge.source],
         "target": ids[edge.target],
         "events": list(edge.events),
         "guard": edge.guard,
         "moves": [m.text for step in (edge.chain or (edge,)) for m in step.moves],
-        "via": [ids.get(v, None) for v in edge.via],
+        "via": [dict(zip(components, mode)) for mode in edge.via],
         "continuous_part": None if edge.decision is None else edge.decision.status.value,
     }
 
