@@ -144,13 +144,13 @@ class Product:
     ``modes`` maps each product mode to None when time may pass in it, or, when
     it is transient, to the urgent move that makes it so. ``dropped`` holds a
     reason per dropped item when built with ``explain``; ``dropped_counts``
-    always counts them. ``joined`` counts the modes and edges a collapse merged.
+    always counts them.
     """
 
     system: System
     components: tuple[str, ...]
     initial: list[ModeTuple]
-    modes: dict[ModeTuple, str | None]
+    modes: dict[ModeTuple, Move | None]
     edges: list[ProductEdge]
     dropped: list[Dropped]
     dropped_counts: dict[str, int] = field(default_factory=lambda: {"mode": 0, "edge": 0})
@@ -158,15 +158,10 @@ class Product:
     full_size: int = 0
     time_s: float = 0.0
     lp_solved: int = 0
-    pruned: bool = True
-    joined: int = 0
     #: For each initial mode: the initial mode of the uncollapsed product it comes
     #: from and the chain of edges (at time 0) that leads from there to it.
     initial_chains: dict[ModeTuple, tuple[ModeTuple, tuple[ProductEdge, ...]]] = field(
         default_factory=dict)
-
-    def label(self, mode: ModeTuple) -> str:
-        return "(" + ", ".join(mode) + ")"
 
     def graph(self) -> nx.MultiDiGraph:
         """The product as a networkx graph; each edge carries its ProductEdge as ``edge``."""
@@ -437,7 +432,10 @@ class Composer:
         whether they are *must* there (no continuous guard; each row of the target invariant
         after the reset is a row of the source invariant)."""
         members = self.context.clusters[k]
-        key = (k, self._local_modes[k](source), *(id(m.edge) for m in moves))
+        if len(moves) == 1:
+            key = (k, self._local_modes[k](source), id(moves[0].edge))
+        else:
+            key = (k, self._local_modes[k](source), *[id(m.edge) for m in moves])
         found = self._block_cache.get(key)
         if found is None:
             context = self.context
@@ -513,6 +511,9 @@ class Composer:
         elif len(readers) == 1:
             j, table = readers[0]
             local = (i, mode[i], table[mode[j]])
+        elif len(readers) == 2:
+            (j, table), (k, other) = readers
+            local = (i, mode[i], table[mode[j]], other[mode[k]])
         else:
             local = (i, mode[i], *[table[mode[j]] for j, table in readers])
         found = self._local_cache.get(local)
@@ -642,7 +643,7 @@ class Composer:
                 continue
             if mode not in initial:
                 initial.append(mode)
-        modes: dict[ModeTuple, str | None] = {}
+        modes: dict[ModeTuple, Move | None] = {}
         edges: list[ProductEdge] = []
         rejected: dict[ModeTuple, str] = {}
         frontier = list(initial)
@@ -658,7 +659,7 @@ class Composer:
             urgent = None
             for target, moves in self.successors(mode):
                 if urgent is None and moves[0].urgent:
-                    urgent = moves[0].text
+                    urgent = moves[0]
                 if target in rejected:
                     self._drop("edge", _edge_label(mode, target, moves),
                                f"target mode dropped: {rejected[target]}")
@@ -814,13 +815,10 @@ def _collapse(product: Product) -> Product:
     for mode in transient:
         counts["mode"] += 1
         dropped.append(Dropped("mode", _label(mode), "transient: no time passes here, "
-                               f"the urgent edge {product.modes[mode]} is enabled"))
+                               f"the urgent edge {product.modes[mode].text} is enabled"))
     collapsed = Product(product.system, product.components, initial,
                         {m: None for m in stable}, edges, dropped, counts, notes,
-                        product.full_size, product.time_s, product.lp_solved,
-                        joined=len(product.edges) - sum(
-                            1 for e in product.edges if product.modes[e.source] is None
-                            and product.modes[e.target] is None))
+                        product.full_size, product.time_s, product.lp_solved)
     collapsed.initial_chains = initial_chains
     collapsed.time_s += time.perf_counter() - start
     return collapsed
@@ -847,7 +845,7 @@ def full_product(system: System) -> Product:
                 Move(a.name, e, _statically_urgent(context, i, e), None)
                 for e in a.edges if e.source == m and not (e.target == m and not e.reset)]
         per_mode.append(table)
-    modes: dict[ModeTuple, str | None] = {}
+    modes: dict[ModeTuple, Move | None] = {}
     edges: list[ProductEdge] = []
     for mode in itertools.product(*(list(a.modes) for a in system.components)):
         modes[mode] = None
@@ -861,7 +859,7 @@ def full_product(system: System) -> Product:
     initial = list(dict.fromkeys(tuple(c.mode for c in combination) for combination in
                                  itertools.product(*(a.init for a in system.components))))
     return Product(system, context.names, initial, modes, edges, [], full_size=size,
-                   time_s=time.perf_counter() - start, pruned=False)
+                   time_s=time.perf_counter() - start)
 
 
 def _statically_urgent(context: _Context, i: int, edge: Edge) -> bool:

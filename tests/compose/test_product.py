@@ -230,3 +230,17 @@ def test_mission_has_one_stable_mode_per_task(mission):
         "Start_s", "Ascend_s", "Emergency_s", "Hover1_s", "PathZ_s", "Vel_s", "PathC_s",
         "Hover2_s", "Descend_s", "Hover3_s"]
     assert product.full_size == 240 and not product.notes
+
+
+def test_the_operator_does_not_depend_on_the_order_of_components(specs_dir):
+    """A || B || C and C || B || A give the same product, up to the order in the tuples."""
+    text = (specs_dir / "formation.hhv").read_text().replace(
+        "system Formation = FormationSupervisor || FormationPlanner || Regulation",
+        "system Formation = Regulation || FormationPlanner || FormationSupervisor")
+    permuted = load(specs_dir / "formation_permuted.hhv", text=text).system("Formation")
+    for collapse in (False, True):
+        forward = compose(load(specs_dir / "formation.hhv").system("Formation"),
+                          collapse=collapse)
+        backward = compose(permuted, collapse=collapse)
+        assert {m[::-1] for m in backward.modes} == set(forward.modes)
+        assert sorted((s[::-1], t[::-1]) for s, t in pairs(backward)) == pairs(forward)
