@@ -17,11 +17,11 @@ docs/composition.md states the semantics; in short:
   continuous guard is *urgent*: once its trigger holds it must be taken before
   time passes. A product mode where such an edge is enabled is *transient*
   (zero duration). Every other edge (fired by an external input, or guarded by
-  the continuous state) is *spontaneous*: it may be taken, one at a time.
-  A product edge is one spontaneous move (or none) plus one urgent move of
-  every component that has one enabled (maximal progress). A self-loop with
-  the identity reset (the paper's (pc, pc), (vc, vc)) changes nothing and is
-  the same as staying.
+  the continuous state) is *spontaneous*: it may be taken. Run to completion:
+  in a transient mode every component with an urgent edge takes one, all
+  together, and nothing else moves; elsewhere one spontaneous move is taken at
+  a time. A self-loop with the identity reset (the paper's (pc, pc), (vc, vc))
+  changes nothing and is the same as staying.
 * **Pruning.** An edge is dropped when a discrete trigger does not hold in the
   source mode, or when its continuous part (the guards, the source invariant
   and the target invariant after the reset, all after substitution) is empty
@@ -381,7 +381,7 @@ class Composer:
         self.explain = explain
         self.on_mode = on_mode
         self.lp_solved = 0
-        self._block_cache: dict[tuple, Decision | None] = {}
+        self._block_cache: dict[tuple, object] = {}  # per cluster: decisions, (decision, must)
         self._edges_from = [
             {m: [e for e in a.edges if e.source == m] for m in a.modes}
             for a in system.components]
@@ -491,10 +491,6 @@ class Composer:
                 if d.status is status:
                     return d
         return present[0]
-
-    def invariant(self, mode: ModeTuple) -> Decision | None:
-        return self._combine([self._invariant_block(k, mode)
-                              for k in range(len(self.context.clusters))])
 
     # -- steps ----------------------------------------------------------------------------
     def _drop(self, kind: str, item: str, reason: str) -> None:
@@ -634,15 +630,17 @@ class Composer:
         start = time.perf_counter()
         context = self.context
         initial: list[ModeTuple] = []
+        outside: dict[ModeTuple, str] = {}
         for combination in itertools.product(*(a.init for a in context.automata)):
             mode = tuple(c.mode for c in combination)
             decision = self._initial_decision(mode, combination)
             if decision is not None and decision.status is Emptiness.EMPTY:
-                self._drop("mode", _label(mode), f"initial sets outside the invariant: "
-                           f"{decision.reason}")
-                continue
-            if mode not in initial:
+                outside.setdefault(mode, decision.reason)
+            elif mode not in initial:
                 initial.append(mode)
+        for mode, reason in outside.items():
+            if mode not in initial:
+                self._drop("mode", _label(mode), f"initial sets outside the invariant: {reason}")
         modes: dict[ModeTuple, Move | None] = {}
         edges: list[ProductEdge] = []
         rejected: dict[ModeTuple, str] = {}
@@ -712,10 +710,10 @@ class Composer:
 
 
 def _row_key(row) -> tuple:
-    """A row (a, b, strict) normalised and rounded, to compare rows built separately."""
+    """A row (a, b, strict), compared exactly: the same atom read in two modes gives the
+    same floats; rows that are only equivalent compare unequal (the safe side)."""
     a, b, strict = row
-    scale = float(np.linalg.norm(a)) or 1.0
-    return (tuple(np.round(a / scale, 12)), round(b / scale, 12), bool(strict))
+    return (a.tobytes(), float(b), bool(strict))
 
 
 def _edge_label(source: ModeTuple, target: ModeTuple, moves: tuple[Move, ...]) -> str:
@@ -765,30 +763,28 @@ def _collapse(product: Product) -> Product:
         notes.append("zero-time cycle of urgent edges (Zeno behaviour) through "
                      + " -> ".join(_label(u) for u, _v in cycle))
 
-    def chains(origin: ModeTuple, must_only: bool) -> dict[ModeTuple, tuple[ProductEdge, ...]]:
-        """Shortest chain of edges from transient ``origin`` to each stable mode."""
-        found: dict[ModeTuple, tuple[ProductEdge, ...]] = {}
-        seen = {origin}
-        queue = [(origin, ())]
-        for mode, chain in queue:
+    def chains(origin: ModeTuple) -> list[tuple[ModeTuple, tuple[ProductEdge, ...]]]:
+        """Every chain of edges from transient ``origin`` to a stable mode: (the stable
+        mode, the chain), shortest first. Chains differ in their guards and resets, so
+        all are kept; a chain does not visit a transient mode twice."""
+        found = []
+        stack = [(origin, (), frozenset([origin]))]
+        while stack:
+            mode, chain, visited = stack.pop()
             for _u, target, data in graph.out_edges(mode, data=True):
-                edge = data["edge"]
-                if must_only and not edge.must:
-                    continue
+                step = chain + (data["edge"],)
                 if product.modes[target] is None:
-                    found.setdefault(target, chain + (edge,))
-                elif target not in seen:
-                    seen.add(target)
-                    queue.append((target, chain + (edge,)))
-        return found
+                    found.append((target, step))
+                elif target not in visited:
+                    stack.append((target, step, visited | {target}))
+        return sorted(found, key=lambda item: len(item[1]))
 
-    reach = {t: chains(t, False) for t in transient}
-    must_reach = {t: chains(t, True) for t in transient}
+    reach = {t: chains(t) for t in transient}
     initial: list[ModeTuple] = []
     initial_chains: dict[ModeTuple, tuple[ModeTuple, tuple[ProductEdge, ...]]] = {}
     for mode in product.initial:
-        found = {mode: ()} if product.modes[mode] is None else reach[mode]
-        for target, chain in found.items():
+        found = [(mode, ())] if product.modes[mode] is None else reach[mode]
+        for target, chain in found:
             if target not in initial:
                 initial.append(target)
                 initial_chains[target] = (mode, chain)
@@ -803,11 +799,11 @@ def _collapse(product: Product) -> Product:
         if not targets:
             notes.append(f"time-lock: {_label(edge.source)} -> {_label(edge.target)} leads "
                          "only to modes where time cannot pass")
-        for target, chain in targets.items():
+        for target, chain in targets:
             steps = (edge,) + chain
             via = tuple(step.target for step in steps[:-1])
             decision = Composer._combine([step.decision for step in steps])
-            must = edge.must and target in must_reach[edge.target]
+            must = all(step.must for step in steps)
             edges.append(ProductEdge(edge.source, target, edge.moves, decision, must,
                                      via, steps))
     dropped = list(product.dropped)
