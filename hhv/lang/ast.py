@@ -426,6 +426,22 @@ class PropertyDecl:
     options: tuple[Option, ...]
     span: Span
     events: tuple[Name, ...] = ()       # entering ... requires {events}
+    loop: "LoopDecl | None" = None      # hinf, bounded, stable_switching
+
+
+@dataclass(frozen=True)
+class LoopDecl:
+    """The closed loop a certificate property is about: ``Comp.mode`` (or ``Comp {m1, m2}``),
+    inputs held constant, the output of ``hinf`` and its bound, and ``linearised``."""
+
+    component: Name
+    modes: tuple[Name, ...]
+    given: tuple[tuple[Name, Expr], ...]
+    output: Expr | None
+    disturbance: Name | None
+    bound: Expr | None
+    linearised: bool
+    span: Span
 
 
 Item = ImportSpec | ImportData | ConstDecl | AutomatonDecl | SystemDecl | PropertyDecl

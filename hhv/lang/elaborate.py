@@ -38,6 +38,7 @@ from hhv.model.property import (
     CtlOr,
     CtlTemporal,
     CtlUntil,
+    LoopQuery,
     ModePredicate,
     Not,
     Or,
@@ -918,7 +919,12 @@ class Elaborator:
         scope = Scope({c.name: AutomatonBinding(c, c.span) for c in system.components},
                       parent=self.globals)
         events: tuple[str, ...] = ()
-        if item.kind == "ctl":
+        loop = None
+        if item.loop is not None:
+            loop = self._loop(item, scope, system)
+        if item.kind == "bounded":
+            predicate = self._loop_predicate(item.predicate, scope, system, loop)
+        elif item.kind == "ctl":
             predicate = self._ctl(item.predicate, scope, system)
         elif item.predicate is None:
             predicate = None
@@ -942,7 +948,77 @@ class Elaborator:
             options[option.name.text] = self._time(constants, option.value, option.name.text)
         return Property(item.name.text, system.name, PropertyKind(item.kind), predicate,
                         self.module.text_of(item.span), within, options.get("horizon"),
-                        options.get("step"), item.span, events)
+                        options.get("step"), item.span, events, loop)
+
+    def _loop(self, item: ast.PropertyDecl, scope: Scope, system: System) -> LoopQuery:
+        decl = item.loop
+        component = next((c for c in system.components if c.name == decl.component.text), None)
+        if component is None:
+            _fail(Code.UNKNOWN_COMPONENT, f"'{decl.component.text}' is not a component of "
+                  f"system '{system.name}'", decl.component.span,
+                  _suggest(decl.component.text, [c.name for c in system.components]))
+        for mode in decl.modes:
+            if mode.text not in component.modes:
+                _fail(Code.UNKNOWN_MODE, f"'{component.name}' has no mode '{mode.text}'",
+                      mode.span, _suggest(mode.text, component.modes))
+        constants = ExprBuilder(self.globals, allow_variables=False)
+        given: dict[str, np.ndarray] = {}
+        for name, value in decl.given:
+            port = next((p for p in component.signal_inputs if p.name == name.text), None)
+            if port is None:
+                _fail(Code.UNKNOWN_NAME, f"'{component.name}' has no signal input "
+                      f"'{name.text}'", name.span,
+                      _suggest(name.text, [p.name for p in component.signal_inputs]))
+            if name.text in given:
+                _fail(Code.DUPLICATE_NAME, f"input '{name.text}' is given twice", name.span)
+            built = constants.build(value)
+            if not isinstance(built, E.Const):
+                _fail(Code.NOT_CONSTANT, "a given input must be a constant", value.span)
+            if built.shape != (port.dim, 1):
+                _fail(Code.DIMENSION_MISMATCH, f"input '{port.name}' has dimension {port.dim}, "
+                      f"the value is {_dims(built.shape)}", value.span)
+            _check_units(_common(port.units), built.unit, value.span, f"input '{port.name}'")
+            given[name.text] = np.array(built.value, dtype=float)
+        output, gamma, disturbance = None, None, None
+        if item.kind == "hinf":
+            if not any(d.name == decl.disturbance.text for d in component.disturbances):
+                _fail(Code.UNKNOWN_NAME, f"'{component.name}' has no disturbance "
+                      f"'{decl.disturbance.text}'", decl.disturbance.span,
+                      _suggest(decl.disturbance.text, [d.name for d in component.disturbances]))
+            disturbance = decl.disturbance.text
+            output = ExprBuilder(scope, allow_variables=True).build(decl.output)
+            if output.shape[1] != 1 or E.affine_form(output) is None:
+                _fail(Code.NOT_LINEAR, "the output of 'hinf' must be an affine column vector",
+                      decl.output.span)
+            own = {f"{component.name}.{s.name}" for s in component.states}
+            if not E.variables(output) <= own:
+                _fail(Code.BAD_TEMPORAL, f"the output of 'hinf' may read only the states of "
+                      f"'{component.name}'", decl.output.span)
+            bound = constants.build(decl.bound)
+            if not isinstance(bound, E.Const) or bound.shape != (1, 1) or \
+                    bound.value[0, 0] <= 0:
+                _fail(Code.NOT_CONSTANT, "the bound of 'hinf' must be a positive constant",
+                      decl.bound.span)
+            gamma = float(bound.value[0, 0])
+        return LoopQuery(component.name, tuple(m.text for m in decl.modes), given, output,
+                         disturbance, gamma, decl.linearised)
+
+    def _loop_predicate(self, node, scope: Scope, system: System, loop: LoopQuery):
+        """The predicate of ``bounded``: a conjunction of linear constraints on the states
+        of the loop's component."""
+        predicate = self._predicate(node, scope, system)
+        own = {f"{loop.component}.{s.name}" for s in system.component(loop.component).states}
+        stack = [predicate]
+        while stack:
+            part = stack.pop()
+            if isinstance(part, And):
+                stack.extend(part.operands)
+            elif not isinstance(part, LinearConstraint) or not (
+                    E.variables(part.lhs) | E.variables(part.rhs)) <= own:
+                _fail(Code.BAD_TEMPORAL, "'bounded' needs a conjunction of linear constraints "
+                      f"on the states of '{loop.component}'",
+                      getattr(part, "span", node.span))
+        return predicate
 
     def _ctl(self, node, scope: Scope, system: System):
         if isinstance(node, ast.CtlNot):

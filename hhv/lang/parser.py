@@ -384,10 +384,44 @@ class _ToAst(Transformer):
 
     # ---- properties -------------------------------------------------------
     def property(self, meta, children):
-        name, system, (kind, predicate, within, *events), *rest = children
+        name, system, (kind, predicate, within, *extra), *rest = children
         options = rest[0] if rest else ()
+        events = tuple(extra[0]) if kind == "entering" else ()
+        loop = extra[0] if extra and kind != "entering" else None
         return ast.PropertyDecl(name, system, kind, predicate, within, options, self._s(meta),
-                                tuple(events[0]) if events else ())
+                                events, loop)
+
+    def hinf(self, meta, children):
+        ref, disturbance, output, bound, *flag = children
+        component, mode = self._mode_ref(ref)
+        return ("hinf", None, None, ast.LoopDecl(component, (mode,), (), output, disturbance,
+                                                 bound, bool(flag), self._s(meta)))
+
+    def bounded(self, meta, children):
+        ref, *rest = children
+        given = rest.pop(0) if rest and isinstance(rest[0], list) else []
+        predicate, *flag = rest
+        component, mode = self._mode_ref(ref)
+        return ("bounded", predicate, None, ast.LoopDecl(component, (mode,), tuple(given), None,
+                                                         None, None, bool(flag), self._s(meta)))
+
+    def stable_switching(self, meta, children):
+        component, modes, *flag = children
+        return ("stable_switching", None, None, ast.LoopDecl(
+            component, tuple(modes), (), None, None, None, bool(flag), self._s(meta)))
+
+    def given(self, meta, children):
+        return [(children[i], children[i + 1]) for i in range(0, len(children), 2)]
+
+    def linearised(self, meta, children):
+        return True
+
+    @staticmethod
+    def _mode_ref(ref: ast.Ref):
+        if len(ref.parts) != 2:
+            raise SpecError([Diagnostic(Code.WRONG_KIND, "name the mode as Component.mode",
+                                        ref.span)])
+        return ref.parts[0], ref.parts[1]
 
     def ctl(self, meta, children):
         return ("ctl", children[0], None)

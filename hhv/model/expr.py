@@ -178,11 +178,16 @@ def substitute(expr: Expr, replace: Callable[[Var], Expr | None]) -> Expr:
 
 
 def evaluate(expr: Expr, values: dict[str, np.ndarray]) -> np.ndarray:
-    """Value of ``expr`` with each vector variable taken from ``values`` (SI units)."""
+    """Value of ``expr`` with each vector variable taken from ``values`` (SI units).
+
+    Values may be complex: the complex-step derivative of :mod:`hhv.control.loop`
+    evaluates flows at x + i h e_k.
+    """
     if isinstance(expr, Const):
         return expr.value
     if isinstance(expr, Var):
-        vector = np.asarray(values[expr.name], dtype=float).reshape(expr.dim, 1)
+        vector = np.asarray(values[expr.name])
+        vector = vector.astype(complex if np.iscomplexobj(vector) else float).reshape(expr.dim, 1)
         return vector if expr.index is None else vector[expr.index:expr.index + 1, :]
     if isinstance(expr, Add):
         return sum((evaluate(t, values) for t in expr.terms[1:]), evaluate(expr.terms[0], values))

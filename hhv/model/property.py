@@ -10,9 +10,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
 
 from hhv.lang.ast import Span
 from hhv.model.automaton import DiscreteCondition, LinearConstraint, SetMembership
+from hhv.model.expr import Expr
 
 
 class PropertyKind(str, Enum):
@@ -22,6 +27,9 @@ class PropertyKind(str, Enum):
     CTL = "ctl"
     DEADLOCK_FREE = "deadlock_free"
     ENTERING = "entering"
+    HINF = "hinf"
+    BOUNDED = "bounded"
+    STABLE_SWITCHING = "stable_switching"
 
 
 @dataclass(frozen=True)
@@ -91,6 +99,28 @@ CtlFormula = CtlNot | CtlAnd | CtlOr | CtlTemporal | CtlUntil | ModePredicate | 
 
 
 @dataclass(frozen=True, eq=False)
+class LoopQuery:
+    """The closed loop of one component in given modes, for the LMI properties.
+
+    ``given`` holds signal inputs constant (column vectors, SI); ``output`` and
+    ``disturbance`` define the transfer of ``hinf``, whose bound is ``gamma``;
+    ``linearised`` asks for the Jacobian linearisation at the mode's equilibrium
+    where a flow is nonlinear.
+    """
+
+    component: str
+    modes: tuple[str, ...]
+    given: Mapping[str, np.ndarray]
+    output: Expr | None
+    disturbance: str | None
+    gamma: float | None
+    linearised: bool
+
+    def __post_init__(self):
+        object.__setattr__(self, "given", MappingProxyType(dict(self.given)))
+
+
+@dataclass(frozen=True, eq=False)
 class Property:
     """A named property of a system.
 
@@ -98,7 +128,8 @@ class Property:
     the formula (ctl) or the exception (deadlock_free, None if there is none).
     ``within`` (s) bounds ``eventually``; ``horizon`` and ``step`` (s) are
     analysis parameters, None when the spec leaves them to the tool.
-    ``events`` are the events of ``entering ... requires``.
+    ``events`` are the events of ``entering ... requires``; ``loop`` is the closed
+    loop of ``hinf``, ``bounded`` and ``stable_switching``.
     """
 
     name: str
@@ -111,3 +142,4 @@ class Property:
     step: float | None
     span: Span
     events: tuple[str, ...] = ()
+    loop: LoopQuery | None = None

@@ -1,0 +1,1 @@
+"""Control-theoretic analyses of a mode's closed loop: H-infinity design and LMI certificates."""
