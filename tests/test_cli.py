@@ -34,13 +34,17 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
         if result["method"] == "none":
             assert result["verdict"] == "unknown"
             assert "not supported yet" in result["message"]
-        else:
-            assert result["method"].startswith("untimed product")
+        elif result["method"].startswith("untimed product"):
             assert "untimed abstraction" in result["message"]
+        else:
+            assert result["method"].startswith("LMI")
+            assert result["certificate"]["solver"] == "clarabel" or \
+                result["certificate"]["solver"]["name"] == "clarabel"
     verdicts = {(r["system"], r["property"]): r["verdict"] for r in report["results"]}
     assert verdicts[("Mission", "task_order")] == "proved"
     assert verdicts[("Mission", "tasks_reachable")] == "unknown"  # needs timing
     assert verdicts[("Formation", "consistent")] == "proved"
+    assert verdicts[("Mission", "hover_in_wind")] == "proved"
 
 
 def test_allow_unknown_exits_zero(specs_dir):

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from hhv.check.certificates import ANALYSES as CERTIFICATE_ANALYSES
 from hhv.check.discrete import ANALYSES as DISCRETE_ANALYSES
 from hhv.check.verdict import Report, Result, Verdict
 from hhv.errors import SpecError, UsageError
@@ -22,7 +23,7 @@ from hhv.model.system import Model
 Analysis = Callable[[Model, Property], Result]
 
 #: The analysis for each property kind. Kinds missing here are reported as unknown.
-ANALYSES: dict[PropertyKind, Analysis] = {**DISCRETE_ANALYSES}
+ANALYSES: dict[PropertyKind, Analysis] = {**DISCRETE_ANALYSES, **CERTIFICATE_ANALYSES}
 
 _WHAT_IS_NEEDED = {
     PropertyKind.ALWAYS: "a safety property over states needs reachability analysis",

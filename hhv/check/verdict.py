@@ -37,6 +37,7 @@ class Result:
     margin: float | None = None
     witness: Any = None
     diagnostics: tuple[Diagnostic, ...] = ()  # why the spec is invalid (verdict error)
+    certificate: Any = None  # the evidence of an LMI analysis: solver, matrices, margins
 
     def as_json(self) -> dict:
         data = {
@@ -44,6 +45,7 @@ class Result:
             "verdict": self.verdict.value, "method": self.method,
             "time_s": round(self.time_s, 6), "margin": self.margin,
             "message": self.message, "witness": self.witness,
+            "certificate": self.certificate,
         }
         if self.diagnostics:
             data["diagnostics"] = [{

@@ -105,15 +105,13 @@ def bounded_real(A, B, C, D, gamma: float) -> Certificate:
     A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (A, B, C, D))
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     P = cp.Variable((n, n), symmetric=True)
-    margin = cp.Variable()
     lmi = cp.bmat([[A.T @ P + P @ A, P @ B, C.T],
                    [B.T @ P, -gamma * np.eye(m), D.T],
                    [C, D, -gamma * np.eye(p)]])
     # a margin relative to each block, so that the scaled numpy check has room
-    relative = cp.bmat([[margin * P, np.zeros((n, m + p))],
-                        [np.zeros((m + p, n)), margin * gamma * np.eye(m + p)]])
-    constraints = [P >> np.eye(n), (lmi + lmi.T) / 2 + 1e-6 * relative << 0,
-                   margin == 1.0]
+    relative = cp.bmat([[P, np.zeros((n, m + p))],
+                        [np.zeros((m + p, n)), gamma * np.eye(m + p)]])
+    constraints = [P >> np.eye(n) * 1e-6, (lmi + lmi.T) / 2 + 1e-6 * relative << 0]
     problem = cp.Problem(cp.Minimize(cp.trace(P)), constraints)
     status, elapsed = _solve(problem)
     if status != cp.OPTIMAL or P.value is None:
@@ -251,14 +249,15 @@ def _check_ellipsoid(A, E, h, a, limits, x0, alpha, Q, lam, status, elapsed, sol
 
 
 def common_lyapunov(matrices: list[np.ndarray]) -> Certificate:
-    """P > 0 with A_i'P + PA_i < 0 for every A_i, maximising the decay margin."""
+    """P > 0 with A_i'P + PA_i < 0 for every A_i (P >= I, smallest trace)."""
     n = matrices[0].shape[0]
     P = cp.Variable((n, n), symmetric=True)
-    margin = cp.Variable()
-    constraints = [P >> np.eye(n), P << 1e6 * np.eye(n), margin <= 1.0]
-    constraints += [(A.T @ P + P @ A + (A.T @ P + P @ A).T) / 2 << -margin * P
+    # a decay margin relative to P, so that the scaled numpy check has room
+    margin = 1e-6 * max(1.0, max(float(np.linalg.norm(A, 2)) for A in matrices))
+    constraints = [P >> np.eye(n), P << 1e6 * np.eye(n)]
+    constraints += [(A.T @ P + P @ A + (A.T @ P + P @ A).T) / 2 + margin * P << 0
                     for A in matrices]
-    problem = cp.Problem(cp.Maximize(margin), constraints)
+    problem = cp.Problem(cp.Minimize(cp.trace(P)), constraints)
     status, elapsed = _solve(problem)
     if status != cp.OPTIMAL or P.value is None:
         return Certificate(False, status, f"the solver returned {status}", solve_time_s=elapsed,

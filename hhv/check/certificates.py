@@ -1,0 +1,345 @@
+"""Properties of one component's closed loop, certified with LMIs (hhv.control).
+
+* ``hinf Comp.mode from w to y below gamma``: the bounded real lemma LMI
+  (cvxpy + Clarabel, re-verified in numpy) and the Hamiltonian bisection
+  must both put the norm below gamma. A frequency where the gain reaches gamma
+  is a witness of violation.
+* ``bounded Comp.mode given {...} P``: from the mode's equilibrium for the given
+  inputs, under every disturbance signal in its bound (any measurable signal,
+  the bound's interval hull), P holds for all time. Each linear constraint
+  gets its own invariant ellipsoid (smallest along its direction); the margin
+  is how far the ellipsoid's bound stays from the limit. Where that fails, the
+  worst-case bang-bang disturbance is simulated exactly (piecewise constant,
+  matrix exponentials): if it crosses the limit, that signal is the witness.
+* ``stable_switching Comp {m1, m2}``: a common quadratic Lyapunov function proves
+  stability under arbitrary switching; a mode that is not asymptotically stable,
+  or a periodic switching signal with spectral radius above one, refutes it;
+  otherwise the verdict is unknown, with the dwell time that multiple Lyapunov
+  functions guarantee.
+
+With ``linearised`` the loop is the Jacobian linearisation at the mode's
+equilibrium (hhv.control.loop): every verdict then says it is about that model.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.linalg import expm
+
+from hhv.check.verdict import Result, Verdict
+from hhv.control import lmi
+from hhv.control.hinf import hinf_norm
+from hhv.control.loop import Loop, LoopError, mode_loop
+from hhv.model.automaton import LinearConstraint
+from hhv.model.expr import affine_form, variables
+from hhv.model.property import And, Property, PropertyKind
+from hhv.model.system import Model
+
+
+def _result(model: Model, prop: Property, verdict: Verdict, start: float, method: str,
+            message: str, margin=None, witness=None, certificate=None) -> Result:
+    return Result(str(model.root), prop.system, prop.name, verdict, method,
+                  time.perf_counter() - start, message, margin, witness, (), certificate)
+
+
+def _method(base: str, loop: Loop | None, linearised: bool) -> str:
+    if linearised and loop is not None and loop.linearised_at is not None:
+        return f"{base} (linearised at the equilibrium)"
+    return base
+
+
+def _solver(certificate: lmi.Certificate) -> dict:
+    return {"name": lmi.SOLVER.lower(), "status": certificate.solver_status,
+            "solves": certificate.solves, "solve_time_s": round(certificate.solve_time_s, 6),
+            "numpy_check": certificate.verified, "detail": certificate.reason}
+
+
+def _short(name: str) -> str:
+    return name.split(".", 1)[1]
+
+
+def _loop(model: Model, prop: Property, needed: set[str], mode: str) -> Loop:
+    query = prop.loop
+    automaton = model.system(prop.system).component(query.component)
+    given = {k: np.asarray(v, dtype=float) for k, v in query.given.items()}
+    return mode_loop(automaton, mode, given, needed, query.linearised)
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def check_hinf(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    query = prop.loop
+    automaton = model.system(prop.system).component(query.component)
+    method = "LMI (bounded real lemma) + Hamiltonian"
+    output = affine_form(query.output)
+    needed = {_short(v) for v in variables(query.output)}
+    # inputs only move the equilibrium, not the transfer from w: hold the others at zero
+    given = {p.name: np.zeros((p.dim, 1)) for p in automaton.signal_inputs}
+    given.update({k: np.asarray(v, dtype=float) for k, v in query.given.items()})
+    try:
+        loop = mode_loop(automaton, query.modes[0], given, needed, query.linearised)
+    except LoopError as error:
+        return _result(model, prop, Verdict.UNKNOWN, start, method, str(error))
+    method = _method(method, loop, query.linearised)
+    C = loop.row(output.coefficients, output.rows)
+    start_w, columns = 0, None
+    for name, dim, _bound in loop.disturbances:
+        if name == f"{query.component}.{query.disturbance}":
+            columns = slice(start_w, start_w + dim)
+        start_w += dim
+    B = loop.E[:, columns]
+    keep = lmi.relevant_states(loop.A, C)
+    A, B, C = loop.A[np.ix_(keep, keep)], B[keep], C[:, keep]
+    D = np.zeros((C.shape[0], B.shape[1]))
+    gamma = query.gamma
+    if float(np.max(np.linalg.eigvals(A).real)) >= 0:
+        return _result(model, prop, Verdict.UNKNOWN, start, method, "the loop is not "
+                       "asymptotically stable, so no bounded real certificate exists; its "
+                       "H-infinity norm is infinite or undefined")
+    norm = hinf_norm(A, B, C, D)
+    certificate = lmi.bounded_real(A, B, C, D, gamma)
+    details = {"solver": _solver(certificate), "hamiltonian_norm": norm, "gamma": gamma,
+               "states": int(len(keep))}
+    if "P" in certificate.matrices:
+        details["P"] = certificate.matrices["P"].tolist()
+    if norm >= gamma:
+        frequency, gain = _peak(A, B, C, D, norm)
+        if gain >= gamma:
+            return _result(model, prop, Verdict.VIOLATED, start, method, f"||T||_inf = "
+                           f"{norm:.6g} >= {gamma:g}: at {frequency:.6g} rad/s the gain is "
+                           f"{gain:.6g}", gamma - gain,
+                           {"kind": "frequency", "frequency_rad_s": frequency, "gain": gain},
+                           details)
+        return _result(model, prop, Verdict.UNKNOWN, start, method, f"the Hamiltonian norm "
+                       f"{norm:.6g} is not below {gamma:g}, but no frequency with gain >= "
+                       "gamma was found", None, None, details)
+    if not certificate.verified:
+        return _result(model, prop, Verdict.UNKNOWN, start, method, f"||T||_inf = {norm:.6g} "
+                       f"< {gamma:g} by the Hamiltonian method, but the LMI certificate is "
+                       f"missing: {certificate.reason}", None, None, details)
+    return _result(model, prop, Verdict.PROVED, start, method, f"||T||_inf < {gamma:g}: the "
+                   f"bounded real lemma LMI holds (checked in numpy) and the Hamiltonian "
+                   f"method gives {norm:.6g}", gamma - norm, None, details)
+
+
+def _peak(A, B, C, D, norm: float) -> tuple[float, float]:
+    """The frequency of largest gain on a fine logarithmic grid around the poles."""
+    poles = np.abs(np.linalg.eigvals(A))
+    grid = np.concatenate([[0.0], np.geomspace(max(poles.min() * 1e-3, 1e-6),
+                                               poles.max() * 1e3, 4000)])
+    n = A.shape[0]
+    gains = [float(np.linalg.norm(C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D, 2))
+             for w in grid]
+    k = int(np.argmax(gains))
+    return float(grid[k]), gains[k]
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def _constraints(prop: Property) -> list[LinearConstraint]:
+    found, stack = [], [prop.predicate]
+    while stack:
+        part = stack.pop()
+        if isinstance(part, And):
+            stack.extend(reversed(part.operands))
+        else:
+            found.append(part)
+    return found
+
+
+def check_bounded(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    query = prop.loop
+    constraints = _constraints(prop)
+    needed = {_short(v) for c in constraints for v in variables(c.lhs) | variables(c.rhs)}
+    method = "LMI (invariant ellipsoids)"
+    try:
+        loop = _loop(model, prop, needed, query.modes[0])
+    except LoopError as error:
+        return _result(model, prop, Verdict.UNKNOWN, start, method, str(error))
+    method = _method(method, loop, query.linearised)
+    low, high = [], []
+    for _name, dim, bound in loop.disturbances:
+        for k in range(dim):
+            axis = np.zeros(dim)
+            axis[k] = 1.0
+            high.append(bound.support_function(axis))
+            low.append(-bound.support_function(-axis))
+    w_center = (np.array(low) + np.array(high)) / 2
+    half = (np.array(high) - np.array(low)) / 2
+    if float(np.max(np.linalg.eigvals(loop.A).real)) >= 0:
+        return _result(model, prop, Verdict.UNKNOWN, start, method, "the loop is not "
+                       "asymptotically stable in this mode: no bounded invariant set exists "
+                       "under persistent disturbances (for instance when a state integrates "
+                       "a velocity)")
+    x_e = np.linalg.solve(loop.A, -(loop.c + loop.E @ w_center))
+    rows, report, solver_runs, worst = [], [], [], None
+    for constraint in constraints:
+        form = constraint.affine()
+        a = loop.row(form.coefficients, 1)[0]
+        limit = -float(form.constant[0, 0])
+        if constraint.op in (">", ">="):
+            a, limit = -a, -limit
+        rows.append((constraint, a, limit))
+    for constraint, a, limit in rows:
+        room = limit - float(a @ x_e)
+        entry = {"constraint": constraint.text, "limit": limit,
+                 "at_equilibrium": float(a @ x_e)}
+        if room <= 0:
+            entry.update(verdict="violated", margin=room)
+            report.append(entry)
+            continue
+        keep = lmi.relevant_states(loop.A, a[None, :])
+        certificate = lmi.invariant_ellipsoid(loop.A[np.ix_(keep, keep)], loop.E[keep], half,
+                                              a[None, keep], [room])
+        solver_runs.append(certificate)
+        reach = float(certificate.matrices.get("reach", [np.inf])[0])
+        bound = float(a @ x_e) + reach
+        slack = 1e-9 * max(1.0, abs(limit))
+        entry.update(bound=bound, solver=_solver(certificate), states=int(len(keep)))
+        if certificate.verified and bound < limit - slack:
+            entry.update(verdict="proved", margin=limit - bound)
+        else:
+            entry.update(verdict="unknown", margin=None)
+            witness = _worst_case(loop, a, keep, half, w_center, x_e, limit)
+            if witness is not None:
+                entry.update(verdict="violated", margin=limit - witness["value"])
+                worst = worst or (constraint, witness)
+        report.append(entry)
+    details = {"equilibrium": x_e.tolist(), "disturbance_hull": {"low": low, "high": high},
+               "constraints": report, "solve_time_s": round(
+                   sum(c.solve_time_s for c in solver_runs), 6),
+               "solver": lmi.SOLVER.lower()}
+    verdicts = [e["verdict"] for e in report]
+    if all(v == "proved" for v in verdicts):
+        smallest = min(report, key=lambda e: e["margin"] / abs(e["limit"] or 1.0))
+        return _result(model, prop, Verdict.PROVED, start, method, "holds for all time: "
+                       f"every constraint has an invariant ellipsoid inside it; the smallest "
+                       f"margin relative to its limit is {smallest['margin']:.4g} of "
+                       f"{smallest['limit']:.4g} ({smallest['constraint']})",
+                       smallest["margin"], None, details)
+    if "violated" in verdicts:
+        failed = next(e for e in report if e["verdict"] == "violated")
+        if worst is None:  # violated at the equilibrium itself
+            witness = {"kind": "equilibrium", "state": x_e.tolist()}
+            message = f"{failed['constraint']} fails at the equilibrium itself"
+        else:
+            witness = worst[1]
+            message = (f"{worst[0].text} fails at t = {witness['time_s']:.3g} s under the "
+                       f"worst-case disturbance (value {witness['value']:.4g}, limit "
+                       f"{witness['limit']:.4g}); the witness signal replays it")
+        return _result(model, prop, Verdict.VIOLATED, start, method, message,
+                       failed["margin"], witness, details)
+    unsure = next(e for e in report if e["verdict"] == "unknown")
+    return _result(model, prop, Verdict.UNKNOWN, start, method, f"{unsure['constraint']}: "
+                   f"the best invariant ellipsoid reaches {unsure.get('bound', float('nan')):.4g} "
+                   f"against the limit {unsure['limit']:.4g}, and the worst-case disturbance "
+                   "found does not cross it; try a tighter method (reachability)", None, None,
+                   details)
+
+
+def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
+                w_center: np.ndarray, x_e: np.ndarray, limit: float,
+                horizon: float = 60.0, dt: float = 0.01) -> dict | None:
+    """The bang-bang disturbance that maximises a'x(T) from the equilibrium, simulated
+    exactly for piecewise-constant inputs; a witness if a'x(T) crosses the limit."""
+    A, E = loop.A[np.ix_(keep, keep)], loop.E[keep]
+    n, q = A.shape[0], E.shape[1]
+    aug = np.zeros((n + q, n + q))
+    aug[:n, :n], aug[:n, n:] = A * dt, E * dt
+    step = expm(aug)
+    Phi, Gamma = step[:n, :n], step[:n, n:]
+    steps = int(round(horizon / dt))
+    # g_k = a' Phi^k Gamma: the effect of the input held on the k-th interval before T
+    g = np.zeros((steps, q))
+    row = a[keep]
+    for k in range(steps):
+        g[k] = row @ Gamma
+        row = row @ Phi
+    cumulative = np.cumsum(np.abs(g) @ half)
+    crossing = np.flatnonzero(float(a @ x_e) + cumulative >= limit)
+    if crossing.size == 0:
+        return None
+    count = int(crossing[0]) + 1          # T = count * dt
+    signs = np.sign(g[:count][::-1])      # interval j (from t = j dt) gets sign of g_{count-1-j}
+    signs[signs == 0] = 1.0
+    inputs = w_center + signs * half
+    z = np.zeros(n)
+    for j in range(count):
+        z = Phi @ z + Gamma @ (inputs[j] - w_center)
+    value = float(a @ x_e + a[keep] @ z)
+    if value < limit:
+        return None
+    segments = []
+    for j in range(count):
+        if not segments or np.any(inputs[j] != segments[-1][1]):
+            segments.append((round(j * dt, 10), inputs[j]))
+    return {"kind": "disturbance signal", "time_s": count * dt, "value": value,
+            "limit": limit, "initial_state": x_e.tolist(),
+            "disturbance": [{"from_s": t, "w": w.tolist()} for t, w in segments],
+            "note": "piecewise constant; hold each value until the next 'from_s'"}
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def check_switching(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    query = prop.loop
+    automaton = model.system(prop.system).component(query.component)
+    method = "LMI (common quadratic Lyapunov function)"
+    given = {p.name: np.zeros((p.dim, 1)) for p in automaton.signal_inputs}
+    needed = {s.name for s in automaton.states}
+    loops = []
+    try:
+        for mode in query.modes:
+            loops.append(mode_loop(automaton, mode, given, needed, query.linearised))
+    except LoopError as error:
+        return _result(model, prop, Verdict.UNKNOWN, start, method, str(error))
+    if any(loop.linearised_at is not None for loop in loops):
+        method += " (linearised at the equilibrium)"
+    matrices = [loop.A for loop in loops]
+    counterexample = lmi.switching_counterexample(matrices)
+    if counterexample is not None:
+        method = method.replace("LMI (common quadratic Lyapunov function)",
+                                "switching counterexample (eigenvalues)")
+        if counterexample["kind"] == "stay in one mode":
+            mode = query.modes[counterexample["mode_index"]]
+            counterexample["mode"] = mode
+            message = (f"mode {mode} alone is not asymptotically stable (max Re eig = "
+                       f"{counterexample['max_re_eig']:.3g}): the signal that stays in {mode} "
+                       "does not bring the state to rest")
+        else:
+            counterexample["modes"] = list(query.modes[:2])
+            message = (f"switching periodically, {query.modes[0]} for "
+                       f"{counterexample['times_s'][0]:.4g} s then {query.modes[1]} for "
+                       f"{counterexample['times_s'][1]:.4g} s, diverges (spectral radius "
+                       f"{counterexample['spectral_radius']:.4g} per period)")
+        return _result(model, prop, Verdict.VIOLATED, start, method, message, None,
+                       counterexample)
+    certificate = lmi.common_lyapunov(matrices)
+    details = {"solver": _solver(certificate)}
+    if certificate.verified:
+        details["P"] = certificate.matrices["P"].tolist()
+        return _result(model, prop, Verdict.PROVED, start, method, "stable under arbitrary "
+                       "switching: a common quadratic Lyapunov function, checked in numpy",
+                       None, None, details)
+    dwell = lmi.dwell_time(matrices)
+    details["dwell_time"] = dwell.values
+    hint = (f"; switching is stable with a dwell time above {dwell.values['dwell_time_s']:.4g} s "
+            "(multiple Lyapunov functions)") if dwell.verified else ""
+    return _result(model, prop, Verdict.UNKNOWN, start, method, "no common quadratic "
+                   f"Lyapunov function was found and no diverging switching signal{hint}",
+                   None, None, details)
+
+
+ANALYSES = {
+    PropertyKind.HINF: check_hinf,
+    PropertyKind.BOUNDED: check_bounded,
+    PropertyKind.STABLE_SWITCHING: check_switching,
+}

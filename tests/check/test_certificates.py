@@ -1,0 +1,235 @@
+"""LMI certificates with known answers, and witnesses that replay. A certificate is
+never produced for an unstable loop, nor stability proved for modes that switch
+unstably."""
+
+import json
+import subprocess
+import sys
+import textwrap
+import tomllib
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+from hhv.check.runner import check_file
+from hhv.check.verdict import Verdict
+from hhv.control import lmi
+from hhv.control.hinf import design, gamma_star, hinf_norm
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+def results(tmp_path, text):
+    path = tmp_path / "loop.hhv"
+    path.write_text(textwrap.dedent(text))
+    return {r.property: r for r in check_file(path)}
+
+
+# x' = -a x + b w with |w| <= h: the smallest invariant interval is |x| <= b h / a
+SCALAR = """\
+automaton P {
+  state x;
+  input disturbance w in box(-%(h)s, %(h)s);
+  mode m { flow { der(x) = -%(a)s * x + %(b)s * w; } }
+  initial m { x in point(0); }
+}
+automaton Q {
+  mode n { }
+  initial n { }
+}
+system S = P || Q;
+property inside on S: bounded P.m abs(P.x) < %(limit)s;
+property tf on S: hinf P.m from w to P.x below %(gamma)s;
+"""
+
+
+def scalar(tmp_path, a=2.0, b=3.0, h=0.5, limit=1.0, gamma=2.0):
+    return results(tmp_path, SCALAR % dict(a=a, b=b, h=h, limit=limit, gamma=gamma))
+
+
+def test_scalar_invariant_interval_by_hand(tmp_path):
+    found = scalar(tmp_path)["inside"]        # b h / a = 0.75 < 1
+    assert found.verdict is Verdict.PROVED
+    assert found.margin == pytest.approx(1.0 - 0.75, abs=2e-3)
+    upper, lower = found.certificate["constraints"]   # x < 1 and x > -1
+    for entry in (upper, lower):
+        assert entry["bound"] == pytest.approx(0.75, abs=2e-3) and entry["bound"] >= 0.75 - 1e-9
+        assert entry["solver"]["status"] == "optimal"
+
+
+def test_scalar_violation_has_a_replayable_wind(tmp_path):
+    found = scalar(tmp_path, limit=0.7)["inside"]   # the constant gust w = h reaches 0.75
+    assert found.verdict is Verdict.VIOLATED
+    witness = found.witness
+    assert witness["kind"] == "disturbance signal" and witness["value"] >= 0.7
+    # replay with an ODE solver: hold each wind value until the next segment
+    segments = witness["disturbance"]
+    x, t = np.array(witness["initial_state"]), 0.0
+    for k, segment in enumerate(segments):
+        end = segments[k + 1]["from_s"] if k + 1 < len(segments) else witness["time_s"]
+        w = segment["w"][0]
+        x = solve_ivp(lambda _t, y, w=w: -2.0 * y + 3.0 * w, (t, end), x, rtol=1e-10,
+                      atol=1e-12).y[:, -1]
+        t = end
+    assert abs(x[0]) >= 0.7
+
+
+def test_scalar_hinf_norm(tmp_path):
+    # 3 / (s + 2): norm 1.5 at frequency 0
+    found = scalar(tmp_path, gamma=1.6)["tf"]
+    assert found.verdict is Verdict.PROVED
+    assert found.certificate["hamiltonian_norm"] == pytest.approx(1.5, rel=1e-6)
+    assert found.margin == pytest.approx(0.1, rel=1e-4)
+    refuted = scalar(tmp_path, gamma=1.4)["tf"]
+    assert refuted.verdict is Verdict.VIOLATED
+    assert refuted.witness["gain"] >= 1.4
+
+
+def test_unstable_loop_gets_no_certificate(tmp_path):
+    found = scalar(tmp_path, a=-1.0)                # x' = x + 3 w
+    assert found["inside"].verdict is Verdict.UNKNOWN
+    assert "not asymptotically stable" in found["inside"].message
+    assert found["tf"].verdict is Verdict.UNKNOWN
+    certificate = lmi.invariant_ellipsoid([[1.0]], [[3.0]], [0.5], [[1.0]], [1.0])
+    assert not certificate.verified
+    assert not lmi.bounded_real([[1.0]], [[1.0]], [[1.0]], [[0.0]], 10.0).verified
+    assert not lmi.common_lyapunov([np.array([[1.0]])]).verified
+
+
+# Two stable modes (eigenvalues -0.1 +- 1.41j) whose switching diverges: each spirals with
+# a different aspect ratio, and switching at the right moments gains energy.
+A1 = np.array([[-0.1, 1.0], [-2.0, -0.1]])
+A2 = np.array([[-0.1, 2.0], [-1.0, -0.1]])
+
+
+def test_stable_modes_that_switch_unstably_are_not_proved():
+    assert max(np.linalg.eigvals(A1).real) < 0 and max(np.linalg.eigvals(A2).real) < 0
+    assert not lmi.common_lyapunov([A1, A2]).verified
+    counterexample = lmi.switching_counterexample([A1, A2])
+    assert counterexample["kind"] == "periodic switching"
+    t1, t2 = counterexample["times_s"]
+    monodromy = expm(A2 * t2) @ expm(A1 * t1)
+    assert max(abs(np.linalg.eigvals(monodromy))) > 1
+
+
+def test_switching_property(tmp_path):
+    text = """\
+    automaton P {
+      state x[2];
+      mode a { flow { der(x) = [-0.1, 1; -2, -0.1] * x; } }
+      mode b { flow { der(x) = [-0.1, 2; -1, -0.1] * x; } }
+      mode c { flow { der(x) = [-1, 0.5; 0, -1] * x; } }
+      mode d { flow { der(x) = [-2, 0; 0, -1] * x; } }
+      initial a { x in point([0; 0]); }
+    }
+    automaton Q {
+      mode n { }
+      initial n { }
+    }
+    system S = P || Q;
+    property unstable on S: stable_switching P {a, b};
+    property stable on S: stable_switching P {c, d};
+    """
+    found = results(tmp_path, text)
+    assert found["unstable"].verdict is Verdict.VIOLATED
+    assert found["unstable"].witness["kind"] == "periodic switching"
+    assert found["stable"].verdict is Verdict.PROVED
+    P = np.array(found["stable"].certificate["P"])
+    for A in (np.array([[-1, 0.5], [0, -1]]), np.array([[-2, 0], [0, -1.0]])):
+        assert max(np.linalg.eigvalsh(A.T @ P + P @ A)) < 0
+
+
+def test_dwell_time_for_stable_modes():
+    certificate = lmi.dwell_time([A1, A2])
+    assert certificate.verified and certificate.values["dwell_time_s"] > 0
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 4), st.integers(0, 10**6))
+def test_ellipsoid_bound_is_never_below_the_worst_case(n, seed):
+    """Soundness: the certified bound on x_0 is at least the peak that the worst-case
+    bang-bang disturbance reaches (computed independently by fine simulation)."""
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(n, n))
+    A = M - (max(np.linalg.eigvals(M).real) + rng.uniform(0.3, 2.0)) * np.eye(n)
+    E = rng.normal(size=(n, 2))
+    h = rng.uniform(0.1, 1.0, size=2)
+    a = np.eye(n)[0]
+    certificate = lmi.invariant_ellipsoid(A, E, h, a[None, :], [1.0])
+    if not certificate.verified:
+        return  # no certificate: nothing claimed
+    dt, T = 0.002, 15.0
+    aug = np.zeros((n + 2, n + 2))
+    aug[:n, :n], aug[:n, n:] = A * dt, E * dt
+    step = expm(aug)
+    Phi, Gamma = step[:n, :n], step[:n, n:]
+    row, peak = a.copy(), 0.0
+    for _ in range(int(T / dt)):
+        peak += np.abs(row @ Gamma) @ h
+        row = row @ Phi
+    assert certificate.matrices["reach"][0] >= peak * (1 - 1e-6)
+
+
+def test_the_papers_design_figures():
+    data = tomllib.loads((ROOT / "specs" / "helicopter" / "plant.toml").read_text())
+    A1_, B1, E1, C12, D12, F1 = (np.array(data[k]) for k in ("A1", "B1", "E1", "C12", "D12",
+                                                              "F1"))
+    g = gamma_star(A1_, B1, E1, C12, D12)
+    assert f"{g:.3g}" == "1.63"                    # heli_model.md: 1.6306
+    norm = hinf_norm(A1_ + B1 @ F1, E1, C12 + D12 @ F1, np.zeros((5, 1)))
+    assert f"{norm:.4g}" == "1.636"                # heli_model.md: 1.6357
+    ours = design(A1_, B1, E1, C12, D12, g + 0.01)
+    assert ours.closed_loop_norm < g + 0.01
+    assert np.max(np.abs(ours.F - F1)) < 0.01      # close to the paper's F1
+    assert np.max(np.abs(ours.F - np.array(data["F1_resynth"]))) < 2e-4
+    A2_, B2, E2, C22, D22 = (np.array(data[k]) for k in ("A2", "B2", "E2", "C22", "D22"))
+    assert f"{gamma_star(A2_, B2, E2, C22, D22):.3g}" == "0.471"
+
+
+def test_case_study_json_has_solver_and_margins(specs_dir):
+    out = subprocess.run([sys.executable, "-m", "hhv", "check", "--format", "json",
+                          specs_dir / "closed_loop.hhv"], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    results_ = {r["property"]: r for r in json.loads(out.stdout)["results"]}
+    assert results_["T1_norm"]["verdict"] == "proved"
+    assert results_["T1_norm"]["certificate"]["solver"]["name"] == "clarabel"
+    assert results_["T1_norm"]["certificate"]["hamiltonian_norm"] == pytest.approx(1.6357,
+                                                                                 abs=1e-4)
+    for name in ("hover_in_wind", "velocity_hold", "position_hold"):
+        result = results_[name]
+        assert result["verdict"] == "proved" and result["margin"] > 0
+        for entry in result["certificate"]["constraints"]:
+            assert entry["margin"] > 0 and entry["bound"] < entry["limit"]
+            assert entry["solver"]["status"] == "optimal" and entry["solver"]["numpy_check"]
+    assert "linearised" in results_["position_hold"]["method"]
+
+
+def test_findings(tmp_path):
+    root = ROOT
+    found = {r.property: r for f in ("hover_yaw_rate.hhv", "vc_pc_switching.hhv")
+             for r in check_file(root / "docs" / "examples" / f, import_root=root)}
+    yaw = found["hover_yaw_rate"]
+    assert yaw.verdict is Verdict.VIOLATED and yaw.witness["value"] > np.deg2rad(15)
+    # replay the wind on the spec's own vc flow, with an ODE solver
+    from hhv.lang.loader import load
+    from hhv.model.expr import evaluate
+
+    flow = load(root / "specs" / "helicopter" / "mission.hhv").automaton(
+        "Regulation").modes["vc"].flows["x_in"].rhs
+    segments, state = yaw.witness["disturbance"], np.array(yaw.witness["initial_state"])
+    t = 0.0
+    for k, segment in enumerate(segments):
+        end = segments[k + 1]["from_s"] if k + 1 < len(segments) else yaw.witness["time_s"]
+        wind = np.array(segment["w"])
+        state = solve_ivp(lambda _t, x, wind=wind: evaluate(flow, {
+            "x_in": x, "r": np.zeros(4), "w": wind}).ravel(), (t, end), state, rtol=1e-10,
+            atol=1e-12).y[:, -1]
+        t = end
+    assert abs(state[9]) > np.deg2rad(15)          # wz
+    assert found["vc_pc_switching"].verdict is Verdict.VIOLATED
+    assert found["vc_pc_switching"].witness["mode"] == "vc"
