@@ -179,6 +179,7 @@ def check_bounded(model: Model, prop: Property) -> Result:
                        "a velocity)")
     x_e = np.linalg.solve(loop.A, -(loop.c + loop.E @ w_center))
     rows, report, solver_runs, worst = [], [], [], None
+    ellipsoids: dict[bytes, lmi.Certificate] = {}
     for constraint in constraints:
         form = constraint.affine()
         a = loop.row(form.coefficients, 1)[0]
@@ -195,9 +196,16 @@ def check_bounded(model: Model, prop: Property) -> Result:
             report.append(entry)
             continue
         keep = lmi.relevant_states(loop.A, a[None, :])
-        certificate = lmi.invariant_ellipsoid(loop.A[np.ix_(keep, keep)], loop.E[keep], half,
-                                              a[None, keep], [room])
-        solver_runs.append(certificate)
+        # the ellipsoid is symmetric about x_e and, for one direction, the smallest one
+        # does not depend on the limit: a and -a (the two sides of abs(.) < c) share it
+        sign = np.sign(a[np.flatnonzero(a)[0]]) if np.any(a) else 1.0
+        key = (sign * a).tobytes()
+        certificate = ellipsoids.get(key)
+        if certificate is None:
+            certificate = lmi.invariant_ellipsoid(loop.A[np.ix_(keep, keep)], loop.E[keep],
+                                                  half, a[None, keep], [room])
+            ellipsoids[key] = certificate
+            solver_runs.append(certificate)
         reach = float(certificate.matrices.get("reach", [np.inf])[0])
         bound = float(a @ x_e) + reach
         slack = 1e-9 * max(1.0, abs(limit))
