@@ -328,6 +328,14 @@ def _result(model: Model, prop: Property, verdict: Verdict, start: float, messag
                   time.perf_counter() - start, message, None, witness)
 
 
+def _setup(model: Model, prop: Property, what: str):
+    """The system, its collapsed product, the Kripke structure, the note every message
+    starts with, and the method name."""
+    system = model.system(prop.system)
+    product = _product(system)
+    return system, product, _Kripke(product), _abstraction_note(product), f"{METHOD}, {what}"
+
+
 def _abstraction_note(product: Product) -> str:
     return (f"untimed abstraction: {len(product.modes)} product modes, "
             f"{len(product.edges)} edges, of {product.full_size} mode tuples")
@@ -335,13 +343,9 @@ def _abstraction_note(product: Product) -> str:
 
 def check_ctl(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
-    system = model.system(prop.system)
-    product = _product(system)
-    kripke = _Kripke(product)
+    system, product, kripke, note, method = _setup(model, prop, "CTL")
     op = _nnf(prop.predicate)
     quantifiers = _quantifiers(op)
-    note = _abstraction_note(product)
-    method = f"{METHOD}, CTL"
     if quantifiers == {"A", "E"}:
         return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the formula mixes "
                        "E and A path quantifiers, which the untimed abstraction decides in "
@@ -388,11 +392,7 @@ def check_ctl(model: Model, prop: Property) -> Result:
 
 def check_deadlock_free(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
-    system = model.system(prop.system)
-    product = _product(system)
-    kripke = _Kripke(product)
-    note = _abstraction_note(product)
-    method = f"{METHOD}, deadlock"
+    system, product, kripke, note, method = _setup(model, prop, "deadlock")
     exempt = {m for m in kripke.nodes
               if prop.predicate is not None and kripke.holds(prop.predicate, m)}
     outgoing: dict[ModeTuple, list[ProductEdge]] = {m: [] for m in kripke.nodes}
@@ -430,11 +430,7 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
 
 def check_entering(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
-    system = model.system(prop.system)
-    product = _product(system)
-    kripke = _Kripke(product)
-    note = _abstraction_note(product)
-    method = f"{METHOD}, entering"
+    system, product, kripke, note, method = _setup(model, prop, "entering")
     required = set(prop.events)
     inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
     at_start = [m for m in product.initial if m in inside]

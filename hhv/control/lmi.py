@@ -89,6 +89,11 @@ def negative_definite(M: np.ndarray, magnitude: np.ndarray | None = None) -> tup
 SETTINGS = {"tol_feas": 1e-9, "tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9}
 
 
+def positive_definite(P: np.ndarray) -> bool:
+    """Whether the symmetric P is positive definite beyond the rounding of eigvalsh."""
+    return float(np.min(np.linalg.eigvalsh(P))) > 100 * P.shape[0] * EPS * np.linalg.norm(P, 2)
+
+
 def _solve(problem: cp.Problem) -> tuple[str, float]:
     start = time.perf_counter()
     try:
@@ -125,7 +130,7 @@ def bounded_real(A, B, C, D, gamma: float) -> Certificate:
                           [np.abs(B.T) @ absP, gamma * np.eye(m), np.abs(D.T)],
                           [np.abs(C), np.abs(D), gamma * np.eye(p)]])
     ok, top = negative_definite(M, magnitude)
-    positive = float(np.min(np.linalg.eigvalsh(Pv))) > 100 * n * EPS * np.linalg.norm(Pv, 2)
+    positive = positive_definite(Pv)
     if not (ok and positive):
         return Certificate(False, status, f"the numpy check failed (largest eigenvalue of the "
                            f"LMI {top:.3g})", {"P": Pv}, {"lmi_max_eig": top}, elapsed, 1)
@@ -206,7 +211,7 @@ def invariant_ellipsoid(A, E, half_widths, directions, limits, x0=None,
     if record["best"] is None:
         return Certificate(False, "infeasible", "no alpha gave a feasible LMI",
                            solve_time_s=record["time"], solves=record["solves"])
-    best_t, alpha_value, Qv, lamv, status = record["best"]
+    _t, alpha_value, Qv, lamv, status = record["best"]
     found = _check_ellipsoid(A, E, h, a, limits, x0, alpha_value, Qv, lamv, status,
                              record["time"], record["solves"])
     if not found.verified:
@@ -225,14 +230,13 @@ def _check_ellipsoid(A, E, h, a, limits, x0, alpha, Q, lam, status, elapsed, sol
     """Re-verify the invariance LMI in numpy, and compute the bounds it proves."""
     Q = (Q + Q.T) / 2
     lam = np.maximum(lam, 0.0)
-    n = A.shape[0]
     budget = float(np.sum(lam * h**2))
     M = np.block([[A @ Q + Q @ A.T + alpha * Q, E], [E.T, -np.diag(lam)]])
     absQ = np.abs(Q)
     magnitude = np.block([[np.abs(A) @ absQ + absQ @ np.abs(A.T) + alpha * absQ, np.abs(E)],
                           [np.abs(E.T), np.diag(lam)]])
     ok, top = negative_definite(M, magnitude)
-    positive = float(np.min(np.linalg.eigvalsh(Q))) > 100 * n * EPS * np.linalg.norm(Q, 2)
+    positive = positive_definite(Q)
     inside = True
     if np.any(x0):
         inside = float(x0 @ np.linalg.solve(Q, x0)) <= 1.0
@@ -265,7 +269,7 @@ def common_lyapunov(matrices: list[np.ndarray]) -> Certificate:
     Pv = (P.value + P.value.T) / 2
     checks = [negative_definite(A.T @ Pv + Pv @ A, np.abs(A.T) @ np.abs(Pv)
                                 + np.abs(Pv) @ np.abs(A)) for A in matrices]
-    positive = float(np.min(np.linalg.eigvalsh(Pv))) > 100 * n * EPS * np.linalg.norm(Pv, 2)
+    positive = positive_definite(Pv)
     top = max(c[1] for c in checks)
     if not (all(c[0] for c in checks) and positive):
         return Certificate(False, status, "no common quadratic Lyapunov function: the best "

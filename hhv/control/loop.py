@@ -63,10 +63,6 @@ class Loop:
             matrix[:, offsets[name]:offsets[name] + coefficient.shape[1]] += coefficient
         return matrix
 
-    def equilibrium(self) -> np.ndarray:
-        """x_e with A x_e + c = 0 (A must be invertible)."""
-        return np.linalg.solve(self.A, -self.c)
-
 
 def mode_loop(automaton: HybridAutomaton, mode: str, given: dict[str, np.ndarray],
               needed: set[str], linearise: bool = False) -> Loop:
