@@ -1,4 +1,5 @@
-"""Point, box, zonotope and ellipsoid, the sets a spec can write down."""
+"""Point, box, zonotope and ellipsoid, the sets a spec can write down, and the half-space
+and polyhedron that guards and invariants define."""
 
 from __future__ import annotations
 
@@ -44,6 +45,31 @@ class ConvexSet(ABC):
     @abstractmethod
     def linear_map(self, matrix) -> "ConvexSet":
         """The exact image {M x : x in the set}."""
+
+    def interval_hull(self) -> "Box":
+        """The smallest box that contains the set (raises ValueError when unbounded)."""
+        eye = np.eye(self.dim)
+        high = np.array([self.support_function(e) for e in eye])
+        low = np.array([-self.support_function(-e) for e in eye])
+        if not (np.all(np.isfinite(high)) and np.all(np.isfinite(low))):
+            raise ValueError("the set is unbounded: it has no interval hull")
+        return Box(low, high)
+
+    def minkowski_sum(self, other: "ConvexSet") -> "ConvexSet":
+        """The exact sum {x + y}: zonotopes, boxes and points sum to a zonotope; a point
+        shifts any set. Other pairs are not closed in these representations."""
+        if isinstance(other, Zonotope) and other.G.shape[1] == 0:
+            return self._shifted(other.c)
+        if isinstance(self, Zonotope) and self.G.shape[1] == 0:
+            return other._shifted(self.c)
+        left, right = _as_zonotope(self), _as_zonotope(other)
+        if left is None or right is None:
+            raise TypeError(f"the sum of a {type(self).__name__} and a {type(other).__name__} "
+                            "is not one of hhv's sets; take the interval hull or a zonotope first")
+        return Zonotope(left.c + right.c, np.hstack([left.G, right.G]))
+
+    def _shifted(self, offset: np.ndarray) -> "ConvexSet":
+        raise TypeError(f"a {type(self).__name__} cannot be shifted")
 
     def _direction(self, direction) -> np.ndarray:
         d = np.asarray(direction, dtype=float).reshape(-1)
@@ -101,6 +127,58 @@ class Zonotope(ConvexSet):
         M = np.asarray(matrix, dtype=float)
         return Zonotope(M @ self.c, M @ self.G)
 
+    def _shifted(self, offset) -> "Zonotope":
+        return Zonotope(self.c + offset, self.G)
+
+    @property
+    def order(self) -> float:
+        """Generators per dimension."""
+        return self.G.shape[1] / max(self.dim, 1)
+
+    def reduce(self, order: float) -> "Zonotope":
+        """An enclosing zonotope with at most ``order * n`` generators (Girard, HSCC 2005).
+
+        The generators with the smallest ||g||_1 - ||g||_inf (the most box-like) are
+        replaced by the box diag(sum |g|) that contains their sum: an
+        over-approximation, exact for the generators kept.
+        """
+        n, m = self.dim, self.G.shape[1]
+        limit = int(np.floor(order * n))
+        if m <= limit:
+            return self
+        if limit < n:
+            raise ValueError(f"order {order} leaves fewer than n = {n} generators")
+        boxed = m - limit + n
+        score = np.abs(self.G).sum(axis=0) - np.abs(self.G).max(axis=0)
+        order_ = np.argsort(score, kind="stable")
+        small, large = order_[:boxed], order_[boxed:]
+        box = np.diag(np.abs(self.G[:, small]).sum(axis=1))
+        return Zonotope(self.c, np.hstack([self.G[:, large], box]))
+
+    def intersect_halfspace(self, a, b: float) -> "Zonotope | None":
+        """An enclosing zonotope of {x in Z : a.x <= b}, or None when that is empty.
+
+        In the generator space, a.x = a.c + sum_j (a.g_j) xi_j with xi in [-1, 1]^m.
+        Each xi_j's interval is narrowed by the constraint (interval propagation,
+        exact for one constraint); the zonotope over the narrowed box contains every
+        point of the intersection.
+        """
+        a = self._direction(a)
+        weights = a @ self.G
+        slack = b - a @ self.c + np.abs(weights).sum()  # b - (min of a.x over Z)
+        if slack < 0:
+            return None
+        low, high = -np.ones(weights.size), np.ones(weights.size)
+        with np.errstate(over="ignore", divide="ignore"):  # tiny weights leave xi_j free
+            for j, w in enumerate(weights):
+                # w xi_j <= slack - |w| with the other terms at their least: xi_j's far end
+                if w > 0:
+                    high[j] = min(1.0, slack / w - 1.0)
+                elif w < 0:
+                    low[j] = max(-1.0, 1.0 - slack / -w)
+        middle, radius = (low + high) / 2, (high - low) / 2
+        return Zonotope(self.c + self.G @ middle, self.G * radius)
+
 
 class Point(Zonotope):
     """The single point c."""
@@ -151,6 +229,14 @@ class Box(ConvexSet):
 
     def linear_map(self, matrix) -> Zonotope:
         return Zonotope(self.center, np.diag(self.radius)).linear_map(matrix)
+
+    def _shifted(self, offset) -> "Box":
+        return Box(self.low + offset, self.high + offset)
+
+    def minkowski_sum(self, other: ConvexSet) -> ConvexSet:
+        if isinstance(other, Box):
+            return Box(self.low + other.low, self.high + other.high)
+        return super().minkowski_sum(other)
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,3 +291,98 @@ class Ellipsoid(ConvexSet):
     def linear_map(self, matrix) -> "Ellipsoid":
         M = np.asarray(matrix, dtype=float)
         return Ellipsoid(M @ self.c, M @ self.Q @ M.T)
+
+    def _shifted(self, offset) -> "Ellipsoid":
+        return Ellipsoid(self.c + offset, self.Q)
+
+
+def _as_zonotope(value: ConvexSet) -> Zonotope | None:
+    if isinstance(value, Zonotope):
+        return value
+    if isinstance(value, Box):
+        return Zonotope(value.center, np.diag(value.radius))
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class Polyhedron(ConvexSet):
+    """{x : A x <= b}, possibly unbounded (support functions are then +inf).
+
+    Support functions and membership are exact (an LP with scipy's HiGHS); the
+    image under an invertible map is {y : A M^-1 y <= b}.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+
+    def __post_init__(self):
+        A = np.atleast_2d(np.array(self.A, dtype=float))
+        b = _vector(self.b, "polyhedron bounds")
+        if A.shape[0] != b.shape[0]:
+            raise ValueError(f"{A.shape[0]} rows against {b.shape[0]} bounds")
+        if not np.all(np.isfinite(A)):
+            raise ValueError("constraint matrix has a non-finite entry")
+        A.setflags(write=False)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "b", b)
+
+    @property
+    def dim(self) -> int:
+        return self.A.shape[1]
+
+    @property
+    def center(self) -> np.ndarray:
+        """The centre of the largest ball inside (Chebyshev centre)."""
+        from scipy.optimize import linprog
+
+        norms = np.linalg.norm(self.A, axis=1)
+        cost = np.zeros(self.dim + 1)
+        cost[-1] = -1.0
+        result = linprog(cost, A_ub=np.hstack([self.A, norms[:, None]]), b_ub=self.b,
+                         bounds=[(None, None)] * self.dim + [(0, None)], method="highs")
+        if result.status != 0:
+            raise ValueError("the polyhedron is empty or has no bounded centre")
+        return result.x[:-1]
+
+    def support_function(self, direction) -> float:
+        from scipy.optimize import linprog
+
+        d = self._direction(direction)
+        result = linprog(-d, A_ub=self.A, b_ub=self.b, bounds=[(None, None)] * self.dim,
+                         method="highs")
+        if result.status == 3:
+            return float("inf")
+        if result.status != 0:
+            raise ValueError(f"the polyhedron's LP failed: {result.message}")
+        return float(-result.fun)
+
+    def support_vector(self, direction) -> np.ndarray:
+        from scipy.optimize import linprog
+
+        d = self._direction(direction)
+        result = linprog(-d, A_ub=self.A, b_ub=self.b, bounds=[(None, None)] * self.dim,
+                         method="highs")
+        if result.status != 0:
+            raise ValueError("no support vector: the polyhedron is empty or unbounded there")
+        return result.x
+
+    def contains(self, x, tol: float = 1e-9) -> bool:
+        x = self._direction(x)
+        return bool(np.all(self.A @ x <= self.b + tol * np.maximum(1.0, np.abs(self.b))))
+
+    def linear_map(self, matrix) -> "Polyhedron":
+        M = np.asarray(matrix, dtype=float)
+        if M.shape != (self.dim, self.dim) or abs(np.linalg.det(M)) < 1e-300:
+            raise ValueError("a polyhedron in constraint form maps exactly only under an "
+                             "invertible square matrix")
+        return Polyhedron(self.A @ np.linalg.inv(M), self.b)
+
+    def _shifted(self, offset) -> "Polyhedron":
+        return Polyhedron(self.A, self.b + self.A @ offset)
+
+
+class HalfSpace(Polyhedron):
+    """{x : a.x <= b}."""
+
+    def __init__(self, a, b: float):
+        super().__init__(np.atleast_2d(np.asarray(a, dtype=float)), [b])

@@ -1,0 +1,1 @@
+"""Reachability: flowpipes of linear systems, sound in dense time."""

@@ -1,0 +1,205 @@
+"""Reachable sets of x' = A x + u, u(t) in U (any measurable input), x(0) in X0,
+over [0, N delta], sound in dense time.
+
+Both algorithms discretise with the error terms of Girard (HSCC 2005) and Le
+Guernic and Girard (NAHS 2010), in the infinity norm: with Phi = e^{delta A},
+a = ||A||_inf, mu = sup_{u in U} ||u||_inf, R0 = sup_{x in X0} ||x||_inf,
+
+    alpha = (e^{delta a} - 1 - delta a) (R0 + mu / a),
+    beta  = (e^{delta a} - 1 - delta a) mu / a,
+    Omega_0     = CH(X0, Phi X0 + delta U) + alpha B   contains x([0, delta]),
+    Omega_{k+1} = Phi Omega_k + delta U + beta B       contains x([(k+1) delta, (k+2) delta]),
+
+B the unit ball of the infinity norm. The input term holds for every measurable
+u(s) in U: the integral of e^{A(delta - s)} u(s) is delta * (mean of u, in U)
+plus a remainder of norm at most beta.
+
+* :func:`reach_zonotope` (GLGM06 style, wrapping-free): Omega_k = Phi^k Omega_0 +
+  S_k, where the homogeneous part Phi^k Omega_0 is mapped exactly (its number
+  of generators never grows) and the input part S_{k+1} = S_k + Phi^k V,
+  V = delta U + beta B, is reduced to a bounded order after each sum; the
+  reduction errors add up but are never multiplied by Phi again.
+* :func:`reach_support` (LGG09 style): no set is formed. For a direction l,
+  rho(l, Omega_k) = rho((Phi')^k l, Omega_0) + sum_{i<k} rho((Phi')^i l, V),
+  with rho(l, V) = delta rho(l, U) + beta ||l||_1, evaluated for the template
+  directions or for any direction on demand; this scales to hundreds of
+  variables with matrix-vector products.
+
+The convex hull of Omega_0 is enclosed as in Girard 2005 (zonotopes: only the
+combinations of x with its own image are needed) or evaluated exactly (support
+functions: the larger of the two sets' values).
+Rounding errors of the matrix exponential and of the products (relative
+~1e-15 per step) are not enclosed by interval arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm
+
+from hhv.sets import Box, ConvexSet, Zonotope
+from hhv.sets.basic import _as_zonotope
+
+
+def _norm(matrix: np.ndarray) -> float:
+    return float(np.max(np.abs(matrix).sum(axis=1))) if matrix.size else 0.0
+
+
+def _sup_norm(region: ConvexSet) -> float:
+    """sup over the set of ||x||_inf, from its interval hull (exact for boxes/zonotopes)."""
+    hull = region.interval_hull()
+    return float(np.max(np.maximum(np.abs(hull.low), np.abs(hull.high)), initial=0.0))
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """Phi = e^{delta A} and the error radii alpha, beta of the module docstring."""
+
+    delta: float
+    Phi: np.ndarray
+    alpha: float
+    beta: float
+
+    @staticmethod
+    def of(A: np.ndarray, X0: ConvexSet, U: ConvexSet, delta: float) -> "Discretisation":
+        a = _norm(A)
+        mu = _sup_norm(U)
+        growth = math.expm1(delta * a) - delta * a  # e^{da} - 1 - da, without cancellation
+        if a == 0:
+            alpha = beta = 0.0
+        else:
+            alpha = growth * (_sup_norm(X0) + mu / a)
+            beta = growth * mu / a
+        return Discretisation(delta, expm(A * delta), alpha, beta)
+
+
+@dataclass
+class Flowpipe:
+    """Sets Omega_k containing x(t) for t in [k delta, (k+1) delta], k = 0..N-1.
+
+    ``support(l)`` gives rho(l, Omega_k) for every k; ``bound(l, t0, t1)`` the
+    largest value of l'x(t) over [t0, t1] that the flowpipe allows.
+    """
+
+    delta: float
+    steps: int
+    _support: callable
+    sets: list[ConvexSet] | None = None
+    cache: dict = field(default_factory=dict)
+
+    def times(self) -> np.ndarray:
+        """The start of each interval."""
+        return np.arange(self.steps) * self.delta
+
+    def support(self, direction) -> np.ndarray:
+        d = np.asarray(direction, dtype=float).reshape(-1)
+        key = d.tobytes()
+        if key not in self.cache:
+            self.cache[key] = self._support(d)
+        return self.cache[key]
+
+    def bound(self, direction, t0: float = 0.0, t1: float | None = None) -> float:
+        """sup of l'x(t) over t in [t0, t1], as the flowpipe encloses it."""
+        values = self.support(direction)
+        t1 = self.steps * self.delta if t1 is None else t1
+        first = max(0, int(math.floor(t0 / self.delta)))
+        last = min(self.steps - 1, int(math.ceil(t1 / self.delta)) - 1)
+        if last < first:
+            raise ValueError("the window is outside the flowpipe's time range")
+        return float(np.max(values[first:last + 1]))
+
+
+def _check(A, X0: ConvexSet, U: ConvexSet) -> np.ndarray:
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    if A.shape[0] != A.shape[1] or X0.dim != A.shape[0] or U.dim != A.shape[0]:
+        raise ValueError(f"A is {A.shape}, X0 has dimension {X0.dim}, U {U.dim}")
+    return A
+
+
+def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> Flowpipe:
+    """The LGG09 support-function flowpipe (module docstring)."""
+    A = _check(A, X0, U)
+    disc = Discretisation.of(A, X0, U, delta)
+    PhiT = disc.Phi.T
+
+    def support(d: np.ndarray) -> np.ndarray:
+        values = np.empty(steps)
+        ell = d.copy()          # (Phi')^k d
+        inputs = 0.0            # sum_{i<k} rho((Phi')^i d, V)
+        for k in range(steps):
+            moved = PhiT @ ell
+            omega0 = max(X0.support_function(ell),
+                         X0.support_function(moved) + delta * U.support_function(ell)) \
+                + disc.alpha * float(np.abs(ell).sum())
+            values[k] = omega0 + inputs
+            # the input term picked up between step k and k+1: rho(Phi'^k d, V)
+            inputs += delta * U.support_function(ell) + disc.beta * float(np.abs(ell).sum())
+            ell = moved
+        return values
+
+    return Flowpipe(delta, steps, support)
+
+
+def _first_hull(X: Zonotope, Phi: np.ndarray, V: Zonotope) -> Zonotope:
+    """A zonotope containing every (1 - l) x + l (Phi x + v), x in X, v in V, l in [0, 1]:
+    the part of CH(X, Phi X + V) that trajectories use (Girard 2005, section 3.1; X's
+    generators paired with their images, V's with zeros)."""
+    c1, G1 = X.c, np.hstack([X.G, np.zeros((X.dim, V.G.shape[1]))])
+    c2, G2 = Phi @ X.c + V.c, np.hstack([Phi @ X.G, V.G])
+    return Zonotope((c1 + c2) / 2, np.hstack([(G1 + G2) / 2, ((c1 - c2) / 2)[:, None],
+                                              (G1 - G2) / 2]))
+
+
+def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
+                   order: float = 20.0) -> Flowpipe:
+    """The GLGM06 wrapping-free zonotope flowpipe.
+
+    ``sets[k]`` is the zonotope Phi^k Omega_0 + S_k: the homogeneous part mapped
+    exactly, the input part S_k reduced to ``order`` after each sum (sound, for
+    guards and plots). ``bound`` and ``support`` do not use the reduction: along
+    a direction l they add rho(l, Phi^k Omega_0) and the exact input sum
+    sum_{i<k} rho((Phi')^i l, V), so that no reduction error enters a bound.
+    """
+    A = _check(A, X0, U)
+    Z0, ZU = _as_zonotope(X0), _as_zonotope(U)
+    if Z0 is None or ZU is None:
+        raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
+    disc = Discretisation.of(A, X0, U, delta)
+    n = A.shape[0]
+    ball = np.eye(n)
+    V = Zonotope(delta * ZU.c, np.hstack([delta * ZU.G, disc.beta * ball]))
+    hull = _first_hull(Z0, disc.Phi, Zonotope(delta * ZU.c, delta * ZU.G))
+    omega0 = Zonotope(hull.c, np.hstack([hull.G, disc.alpha * ball]))
+    sets: list[Zonotope] = []
+    homogeneous = omega0
+    accumulated = Zonotope(np.zeros(n), np.zeros((n, 0)))
+    image = V            # Phi^k V
+    for _ in range(steps):
+        sets.append(Zonotope(homogeneous.c + accumulated.c,
+                             np.hstack([homogeneous.G, accumulated.G])))
+        accumulated = Zonotope(accumulated.c + image.c,
+                               np.hstack([accumulated.G, image.G])).reduce(order)
+        homogeneous = homogeneous.linear_map(disc.Phi)
+        image = image.linear_map(disc.Phi)
+    PhiT = disc.Phi.T
+
+    def support(d: np.ndarray) -> np.ndarray:
+        values = np.empty(steps)
+        ell, inputs = d.copy(), 0.0
+        for k in range(steps):
+            values[k] = omega0.support_function(ell) + inputs
+            inputs += V.support_function(ell)
+            ell = PhiT @ ell
+        return values
+
+    return Flowpipe(delta, steps, support, sets)
+
+
+def interval_hulls(flowpipe: Flowpipe) -> list[Box]:
+    """The interval hull of each set of a zonotope flowpipe."""
+    if flowpipe.sets is None:
+        raise ValueError("a support-function flowpipe has no sets; ask for directions")
+    return [s.interval_hull() for s in flowpipe.sets]

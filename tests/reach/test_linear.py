@@ -1,0 +1,108 @@
+"""Linear reachability: answers worked out by hand, and soundness and precision on 200 random
+systems against an independent high-accuracy computation of the true supremum."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from hhv.reach.linear import Discretisation, reach_support, reach_zonotope
+from hhv.sets import Box, Point
+
+ALGORITHMS = (reach_zonotope, reach_support)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_first_order_lag_by_hand(algorithm):
+    # x' = -x + u, u = 1, x(0) = 0: x(t) = 1 - e^-t, largest value on [0, 3] is 1 - e^-3
+    flowpipe = algorithm([[-1.0]], Point([0.0]), Point([1.0]), 0.003, 1000)
+    exact = 1 - np.exp(-3.0)
+    assert exact <= flowpipe.bound([1.0]) <= exact + 5e-3
+    assert flowpipe.bound([-1.0]) >= 0.0 >= flowpipe.bound([-1.0]) - 5e-3   # min is 0 at t = 0
+    # a window: on [1, 2] the largest value is 1 - e^-2
+    assert 1 - np.exp(-2.0) <= flowpipe.bound([1.0], 1.0, 2.0) <= 1 - np.exp(-2.0) + 5e-3
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_rotation_by_hand(algorithm):
+    # x' = [0 1; -1 0] x from (1, 0): a unit circle, x2 reaches -1 at t = pi/2
+    flowpipe = algorithm([[0.0, 1.0], [-1.0, 0.0]], Point([1.0, 0.0]), Point([0.0, 0.0]),
+                         np.pi / 1000, 1000)
+    assert 1.0 <= flowpipe.bound([0.0, -1.0]) <= 1.0 + 1e-2
+    assert 1.0 <= flowpipe.bound([1.0, 0.0]) <= 1.0 + 1e-2
+
+
+def test_time_varying_inputs_are_covered():
+    """A bang-bang input (not constant on the steps) stays inside the flowpipe."""
+    A = np.array([[-0.2, 2.0], [-2.0, -0.2]])
+    U = Box([-1.0, -0.5], [1.0, 0.5])
+    flowpipe = reach_support(A, Point([0.0, 0.0]), U, 0.01, 500)
+    direction = np.array([1.0, 0.3])
+    dt = 0.0005
+    x, worst = np.zeros(2), -np.inf
+    for k in range(10000):
+        t = k * dt
+        costate = expm(A.T * (5.0 - t)) @ direction
+        u = np.where(costate >= 0, U.high, U.low)   # maximises direction . x(5)
+        x = x + dt * (A @ x + u)
+        worst = max(worst, direction @ x)
+    assert worst <= flowpipe.bound(direction) + 1e-3
+
+
+def test_error_terms_vanish_without_dynamics():
+    disc = Discretisation.of(np.zeros((2, 2)), Box([0, 0], [1, 1]), Point([0, 0]), 0.1)
+    assert disc.alpha == 0 and disc.beta == 0 and np.array_equal(disc.Phi, np.eye(2))
+
+
+def test_zonotope_sets_enclose_the_bounds():
+    A = np.array([[-1.0, 3.0], [-3.0, -1.0]])
+    flowpipe = reach_zonotope(A, Box([0.5, -0.1], [0.7, 0.1]), Box([-0.1, -0.1], [0.1, 0.1]),
+                              0.01, 300, order=5)
+    for k in (0, 100, 299):
+        assert flowpipe.sets[k].order <= 5 + 6  # homogeneous part + reduced input part
+        for d in ([1.0, 0.0], [0.0, 1.0], [1.0, -1.0]):
+            # the explicit (reduced) set is looser than the exact bound, never tighter
+            assert flowpipe.sets[k].support_function(d) >= flowpipe.support(d)[k] - 1e-12
+
+
+def _true_supremum(A, X0: Box, U: Box, direction, horizon, grid=4000):
+    """sup over t in [0, T] of rho(e^{A't} l, X0) + int_0^t rho(e^{A's} l, U) ds, on a fine
+    grid with Simpson's rule: an independent computation (no error terms, no sets)."""
+    h = horizon / grid
+    half = expm(A.T * h / 2)
+    ells = [np.asarray(direction, dtype=float)]
+    for _ in range(2 * grid):
+        ells.append(half @ ells[-1])
+    ells = np.array(ells)
+    rho_x0 = ells[::2] @ X0.center + np.abs(ells[::2]) @ X0.radius
+    rho_u = ells @ U.center + np.abs(ells) @ U.radius
+    pieces = h / 6 * (rho_u[0:-1:2] + 4 * rho_u[1::2] + rho_u[2::2])
+    integral = np.concatenate([[0.0], np.cumsum(pieces)])
+    return float(np.max(rho_x0 + integral))
+
+
+def _random_system(rng):
+    n = int(rng.integers(2, 11))
+    M = rng.normal(size=(n, n))
+    A = M - (max(np.linalg.eigvals(M).real) + rng.uniform(0.1, 1.0)) * np.eye(n)
+    c0, r0 = rng.normal(size=n), rng.uniform(0.0, 0.5, n)
+    cu, ru = 0.3 * rng.normal(size=n), rng.uniform(0.0, 0.3, n)
+    return A, Box(c0 - r0, c0 + r0), Box(cu - ru, cu + ru), rng.normal(size=n), \
+        float(rng.uniform(1.0, 5.0))
+
+
+def test_200_random_systems_sound_and_precise():
+    rng = np.random.default_rng(20261212)
+    worst_gap = 0.0
+    for _ in range(200):
+        A, X0, U, direction, horizon = _random_system(rng)
+        truth = _true_supremum(A, X0, U, direction, horizon)
+        scale = abs(truth) + X0.support_function(direction) + X0.support_function(-direction)
+        steps = 1000  # the default step: horizon / 1000
+        zonotope = reach_zonotope(A, X0, U, horizon / steps, steps).bound(direction)
+        support = reach_support(A, X0, U, horizon / steps, steps).bound(direction)
+        # sound: never below the supremum (up to the quadrature's own error)
+        assert zonotope >= truth - 1e-9 * scale and support >= truth - 1e-9 * scale
+        # precise: the zonotope algorithm at the default step is within 10 %
+        worst_gap = max(worst_gap, (zonotope - truth) / scale)
+        assert zonotope - truth <= 0.1 * scale
+    assert worst_gap > 0  # the comparison is not vacuous

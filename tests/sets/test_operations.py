@@ -1,0 +1,110 @@
+"""Set operations: answers by hand, and property tests against brute force (sampling, LP)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from hhv.sets import Box, Ellipsoid, HalfSpace, Point, Polyhedron, Zonotope
+
+
+def test_by_hand():
+    Z = Zonotope([0, 0], [[1, 0, 1], [0, 1, 1]])
+    assert Z.interval_hull().high.tolist() == [2, 2]
+    assert np.array_equal(Z.reduce(1.0).G, np.diag([2.0, 2.0]))     # all boxed
+    cut = Z.intersect_halfspace([1, 0], -1)                          # x1 = xi1 + xi3 <= -1
+    assert cut.c.tolist() == [-1.0, -0.5]            # xi1, xi3 in [-1, 0]
+    assert cut.support_function([1, 0]) == pytest.approx(0.0)  # encloses max x1 = -1
+    assert Z.intersect_halfspace([1, 0], -3) is None                 # min x1 is -2
+    assert Box([0, 0], [1, 1]).minkowski_sum(Box([1, 1], [2, 3])).high.tolist() == [3, 4]
+    assert Point([1, 2]).minkowski_sum(Box([0, 0], [1, 1])).low.tolist() == [1, 2]
+    moved = Ellipsoid([0, 0], np.eye(2)).minkowski_sum(Point([1, 0]))
+    assert moved.support_function([1, 0]) == pytest.approx(2.0)
+    with pytest.raises(TypeError):
+        Ellipsoid([0, 0], np.eye(2)).minkowski_sum(Box([0, 0], [1, 1]))
+    triangle = Polyhedron([[1, 0], [0, 1], [-1, -1]], [1, 1, 0])
+    assert triangle.support_function([1, 1]) == pytest.approx(2.0)
+    assert triangle.support_function([-1, 0]) == pytest.approx(1.0)
+    assert triangle.contains([0.5, 0.5]) and not triangle.contains([-1, -1])
+    assert HalfSpace([1, 0], 2).support_function([0, 1]) == np.inf
+    with pytest.raises(ValueError):
+        HalfSpace([1, 0], 2).interval_hull()
+
+
+zonotopes = st.integers(1, 4).flatmap(lambda n: st.tuples(
+    st.lists(st.floats(-3, 3), min_size=n, max_size=n),
+    st.integers(1, 8).flatmap(lambda m: st.lists(
+        st.lists(st.floats(-2, 2), min_size=m, max_size=m), min_size=n, max_size=n))))
+
+
+def _zonotope(drawn):
+    c, G = drawn
+    return Zonotope(c, np.array(G))
+
+
+@settings(max_examples=150, deadline=None)
+@given(zonotopes, st.floats(1.0, 3.0), st.integers(0, 2**32 - 1))
+def test_reduction_encloses(drawn, order, seed):
+    Z = _zonotope(drawn)
+    order = max(order, 1.0)
+    R = Z.reduce(order)
+    assert R.G.shape[1] <= int(order * Z.dim) or R is Z
+    rng = np.random.default_rng(seed)
+    for d in rng.normal(size=(20, Z.dim)):
+        assert R.support_function(d) >= Z.support_function(d) - 1e-9
+
+
+@settings(max_examples=150, deadline=None)
+@given(zonotopes, st.integers(0, 2**32 - 1))
+def test_halfspace_cut_encloses_the_intersection(drawn, seed):
+    Z = _zonotope(drawn)
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=Z.dim)
+    b = float(a @ Z.c + rng.normal())
+    cut = Z.intersect_halfspace(a, b)
+    xi = rng.uniform(-1, 1, size=(400, Z.G.shape[1]))
+    points = Z.c + xi @ Z.G.T
+    inside = points[points @ a <= b]
+    if cut is None:
+        # empty: the LP min of a.x over Z exceeds b
+        m = Z.G.shape[1]
+        result = linprog(a @ Z.G, bounds=[(-1, 1)] * m, method="highs")
+        assert a @ Z.c + result.fun > b - 1e-9
+        assert inside.size == 0
+        return
+    for x in inside[:40]:
+        assert cut.contains(x, tol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(zonotopes, zonotopes, st.integers(0, 2**32 - 1))
+def test_minkowski_sum_adds_support_functions(first, second, seed):
+    Z1, Z2 = _zonotope(first), _zonotope(second)
+    if Z1.dim != Z2.dim:
+        return
+    S = Z1.minkowski_sum(Z2)
+    for d in np.random.default_rng(seed).normal(size=(10, Z1.dim)):
+        assert S.support_function(d) == pytest.approx(
+            Z1.support_function(d) + Z2.support_function(d), abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 3), st.integers(0, 2**32 - 1))
+def test_polyhedron_support_against_vertices(n, seed):
+    """A random polytope given by vertices: its H-representation from the box it is
+    clipped by must have support values no larger than the box's, and at least the
+    vertices'."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(6, n))
+    b = np.abs(rng.normal(size=6)) + 0.5
+    box = np.vstack([np.eye(n), -np.eye(n)])
+    P = Polyhedron(np.vstack([A, box]), np.concatenate([b, 3 * np.ones(2 * n)]))
+    samples = rng.uniform(-3, 3, size=(4000, n))
+    feasible = samples[np.all(samples @ P.A.T <= P.b, axis=1)]
+    for d in rng.normal(size=(5, n)):
+        value = P.support_function(d)
+        assert value <= 3 * np.abs(d).sum() + 1e-9
+        if feasible.size:
+            assert value >= float(np.max(feasible @ d)) - 1e-9
+        assert P.contains(P.support_vector(d), tol=1e-7)
