@@ -12,7 +12,9 @@ a = ||A||_inf, mu = sup_{u in U} ||u||_inf, R0 = sup_{x in X0} ||x||_inf,
 
 B the unit ball of the infinity norm. The input term holds for every measurable
 u(s) in U: the integral of e^{A(delta - s)} u(s) is delta * (mean of u, in U)
-plus a remainder of norm at most beta.
+plus a remainder of norm at most beta. For stiff systems (large ||A||) the
+componentwise boxes of :class:`Discretisation` replace alpha B and beta B
+where they are smaller.
 
 * :func:`reach_zonotope` (GLGM06 style, wrapping-free): Omega_k = Phi^k Omega_0 +
   S_k, where the homogeneous part Phi^k Omega_0 is mapped exactly (its number
@@ -56,24 +58,61 @@ def _sup_norm(region: ConvexSet) -> float:
 
 @dataclass(frozen=True)
 class Discretisation:
-    """Phi = e^{delta A} and the error radii alpha, beta of the module docstring."""
+    """Phi = e^{delta A} and the radii of the error boxes: ``first`` for Omega_0 (the
+    homogeneous and input remainders), ``step`` for the input term of each step.
+
+    Each radius is the smaller, componentwise, of two sound bounds: the scalar
+    alpha, beta of the module docstring (infinity norm), and the boxes of Frehse et
+    al. (SpaceEx, CAV 2011), which use |A| entrywise and stay small for stiff
+    systems whose norm is large:
+
+        E+   = Phi2(|A|, delta) |A^2 X0|,    E_psi = Phi2(|A|, delta) |A U|,
+        Phi2(M, delta) = sum_{i>=2} delta^i M^{i-2} / i!,
+
+    with |A^2 X0| and |A U| the largest absolute values over the sets (their
+    interval hulls). Then Omega_0 = CH(X0, Phi X0 + delta U) + box(first) and
+    V = delta U + box(step).
+    """
 
     delta: float
     Phi: np.ndarray
-    alpha: float
-    beta: float
+    first: np.ndarray
+    step: np.ndarray
 
     @staticmethod
     def of(A: np.ndarray, X0: ConvexSet, U: ConvexSet, delta: float) -> "Discretisation":
+        n = A.shape[0]
         a = _norm(A)
         mu = _sup_norm(U)
-        growth = math.expm1(delta * a) - delta * a  # e^{da} - 1 - da, without cancellation
+        # e^{da} - 1 - da, without cancellation (infinite where it overflows)
+        growth = math.expm1(delta * a) - delta * a if delta * a < 700 else math.inf
         if a == 0:
             alpha = beta = 0.0
         else:
             alpha = growth * (_sup_norm(X0) + mu / a)
             beta = growth * mu / a
-        return Discretisation(delta, expm(A * delta), alpha, beta)
+        block = np.zeros((3 * n, 3 * n))
+        block[:n, :n] = np.abs(A) * delta
+        block[:n, n:2 * n] = np.eye(n) * delta
+        block[n:2 * n, 2 * n:] = np.eye(n) * delta
+        with np.errstate(over="ignore", invalid="ignore"):
+            phi2 = expm(block)[:n, 2 * n:]
+        e_plus = phi2 @ _largest(X0.linear_map(A @ A))
+        e_psi = phi2 @ _largest(U.linear_map(A))
+        box_first = np.where(np.isfinite(e_plus + e_psi), e_plus + e_psi, np.inf)
+        box_step = np.where(np.isfinite(e_psi), e_psi, np.inf)
+        first = np.minimum(np.full(n, alpha), box_first)
+        step = np.minimum(np.full(n, beta), box_step)
+        if not (np.all(np.isfinite(first)) and np.all(np.isfinite(step))):
+            raise ValueError(f"the discretisation error is not finite at delta = {delta}: "
+                             "take a smaller step")
+        return Discretisation(delta, expm(A * delta), first, step)
+
+
+def _largest(region: ConvexSet) -> np.ndarray:
+    """max over the set of |x_i|, for each i."""
+    hull = region.interval_hull()
+    return np.maximum(np.abs(hull.low), np.abs(hull.high))
 
 
 @dataclass
@@ -133,10 +172,10 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
             moved = PhiT @ ell
             omega0 = max(X0.support_function(ell),
                          X0.support_function(moved) + delta * U.support_function(ell)) \
-                + disc.alpha * float(np.abs(ell).sum())
+                + float(np.abs(ell) @ disc.first)
             values[k] = omega0 + inputs
             # the input term picked up between step k and k+1: rho(Phi'^k d, V)
-            inputs += delta * U.support_function(ell) + disc.beta * float(np.abs(ell).sum())
+            inputs += delta * U.support_function(ell) + float(np.abs(ell) @ disc.step)
             ell = moved
         return values
 
@@ -169,10 +208,9 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)
     n = A.shape[0]
-    ball = np.eye(n)
-    V = Zonotope(delta * ZU.c, np.hstack([delta * ZU.G, disc.beta * ball]))
+    V = Zonotope(delta * ZU.c, np.hstack([delta * ZU.G, np.diag(disc.step)]))
     hull = _first_hull(Z0, disc.Phi, Zonotope(delta * ZU.c, delta * ZU.G))
-    omega0 = Zonotope(hull.c, np.hstack([hull.G, disc.alpha * ball]))
+    omega0 = Zonotope(hull.c, np.hstack([hull.G, np.diag(disc.first)]))
     sets: list[Zonotope] = []
     homogeneous = omega0
     accumulated = Zonotope(np.zeros(n), np.zeros((n, 0)))

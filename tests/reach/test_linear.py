@@ -50,7 +50,8 @@ def test_time_varying_inputs_are_covered():
 
 def test_error_terms_vanish_without_dynamics():
     disc = Discretisation.of(np.zeros((2, 2)), Box([0, 0], [1, 1]), Point([0, 0]), 0.1)
-    assert disc.alpha == 0 and disc.beta == 0 and np.array_equal(disc.Phi, np.eye(2))
+    assert not np.any(disc.first) and not np.any(disc.step)
+    assert np.array_equal(disc.Phi, np.eye(2))
 
 
 def test_zonotope_sets_enclose_the_bounds():
