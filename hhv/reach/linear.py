@@ -193,7 +193,7 @@ def _first_hull(X: Zonotope, Phi: np.ndarray, V: Zonotope) -> Zonotope:
 
 
 def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
-                   order: float = 20.0) -> Flowpipe:
+                   order: float = 20.0, keep_sets: bool = True) -> Flowpipe:
     """The GLGM06 wrapping-free zonotope flowpipe.
 
     ``sets[k]`` is the zonotope Phi^k Omega_0 + S_k: the homogeneous part mapped
@@ -201,6 +201,7 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     guards and plots). ``bound`` and ``support`` do not use the reduction: along
     a direction l they add rho(l, Phi^k Omega_0) and the exact input sum
     sum_{i<k} rho((Phi')^i l, V), so that no reduction error enters a bound.
+    ``keep_sets=False`` skips the explicit sets (bounds only, little memory).
     """
     A = _check(A, X0, U)
     Z0, ZU = _as_zonotope(X0), _as_zonotope(U)
@@ -215,7 +216,7 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     homogeneous = omega0
     accumulated = Zonotope(np.zeros(n), np.zeros((n, 0)))
     image = V            # Phi^k V
-    for _ in range(steps):
+    for _ in range(steps if keep_sets else 0):
         sets.append(Zonotope(homogeneous.c + accumulated.c,
                              np.hstack([homogeneous.G, accumulated.G])))
         accumulated = Zonotope(accumulated.c + image.c,
@@ -233,7 +234,7 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
             ell = PhiT @ ell
         return values
 
-    return Flowpipe(delta, steps, support, sets)
+    return Flowpipe(delta, steps, support, sets if keep_sets else None)
 
 
 def interval_hulls(flowpipe: Flowpipe) -> list[Box]:

@@ -99,7 +99,8 @@ def test_200_random_systems_sound_and_precise():
         truth = _true_supremum(A, X0, U, direction, horizon)
         scale = abs(truth) + X0.support_function(direction) + X0.support_function(-direction)
         steps = 1000  # the default step: horizon / 1000
-        zonotope = reach_zonotope(A, X0, U, horizon / steps, steps).bound(direction)
+        zonotope = reach_zonotope(A, X0, U, horizon / steps, steps,
+                                  keep_sets=False).bound(direction)
         support = reach_support(A, X0, U, horizon / steps, steps).bound(direction)
         # sound: never below the supremum (up to the quadrature's own error)
         assert zonotope >= truth - 1e-9 * scale and support >= truth - 1e-9 * scale

@@ -1,0 +1,92 @@
+"""Linear reachability on SpaceEx/ARCH instances: time, peak memory and the bound obtained.
+
+Reads the models in place from the SpaceEx benchmark folder (default
+../shared/benchmarks/spaceex beside the checkout) with the small reader in
+benchmarks/spaceex.py, and runs hhv's support-function (LGG09) and zonotope
+(GLGM06) flowpipes, sound in dense time with time-varying inputs:
+
+- helicopter28: T = 30, bound on x8 (step 0.01; reported for the whole horizon);
+- building48 (BLDF01): T = 1 and T = 20, bound on y = x25; BDS01 asks x25 <= 5.1e-3;
+- iss270 (ISSF01): T = 20, bound on y3; ISS01 asks |y3| <= 7e-4.
+
+Peak memory is the largest allocation tracemalloc sees during the run.
+
+    python benchmarks/bench_linear.py [--spaceex DIR] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import spaceex  # noqa: E402  (the reader next to this script)
+
+from hhv.reach.linear import reach_support, reach_zonotope  # noqa: E402
+from hhv.sets import Box  # noqa: E402
+
+DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "spaceex"
+
+#: (name, model, scenario, horizon, step, output: ("x", index) or ("y", row), limit, algorithms)
+INSTANCES = [
+    ("helicopter28 x8", "helicopter28/heli.xml", "helicopter28/x8_over_time.cfg", 30.0, 0.01,
+     ("x", 7), None, ("support", "zonotope")),
+    ("building48 x25, T=1", "building48/BLDF01.xml", "building48/BLDF01-BDS01.cfg", 1.0,
+     0.0025, ("y", 0), 5.1e-3, ("support", "zonotope")),
+    ("building48 x25, T=20", "building48/BLDF01.xml", "building48/BLDF01-BDS01.cfg", 20.0,
+     0.0025, ("y", 0), 5.1e-3, ("support",)),
+    ("iss270 y3, T=20", "iss270/iss_270.xml", "iss270/iss_270.cfg", 20.0, 0.002, ("y", 2),
+     7e-4, ("support",)),
+]
+
+
+def run(model, algorithm: str, horizon: float, step: float, direction) -> tuple[float, float]:
+    n = len(model.states)
+    X0 = Box(model.x_low, model.x_high)
+    U = Box(model.u_low, model.u_high).linear_map(model.B) if model.B.size else \
+        Box(np.zeros(n), np.zeros(n))
+    steps = int(round(horizon / step))
+    if algorithm == "support":
+        flowpipe = reach_support(model.A, X0, U, step, steps)
+    else:
+        flowpipe = reach_zonotope(model.A, X0, U, step, steps, keep_sets=False)
+    return -flowpipe.bound(-direction), flowpipe.bound(direction)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spaceex", type=Path, default=DEFAULT)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    print(f"{'instance':24s} {'algorithm':9s} {'step':>7s} {'time (s)':>9s} {'peak MB':>8s}"
+          f"  {'range of the output':28s} verdict")
+    for name, model_file, scenario, horizon, step, output, limit, algorithms in INSTANCES:
+        model = spaceex.read(args.spaceex / model_file, args.spaceex / scenario)
+        kind, index = output
+        direction = np.eye(len(model.states))[index] if kind == "x" else model.C[index]
+        for algorithm in algorithms:
+            times = []
+            for _ in range(args.repeat):
+                start = time.perf_counter()
+                low, high = run(model, algorithm, horizon, step, direction)
+                times.append(time.perf_counter() - start)
+            tracemalloc.start()
+            run(model, algorithm, horizon, step, direction)
+            peak = tracemalloc.get_traced_memory()[1] / 2**20
+            tracemalloc.stop()
+            verdict = ""
+            if limit is not None:
+                worst = max(high, -low) if "iss" in name else high
+                verdict = (f"<= {limit:g}: proved" if worst <= limit else
+                           f"<= {limit:g}: not proved at this step")
+            print(f"{name:24s} {algorithm:9s} {step:7.4f} {min(times):9.3f} {peak:8.1f}  "
+                  f"[{low:11.4e}, {high:11.4e}]   {verdict}")
+
+
+if __name__ == "__main__":
+    main()
