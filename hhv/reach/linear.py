@@ -23,7 +23,7 @@ where they are smaller.
   reduction errors add up but are never multiplied by Phi again.
 * :func:`reach_support` (LGG09 style): no set is formed. For a direction l,
   rho(l, Omega_k) = rho((Phi')^k l, Omega_0) + sum_{i<k} rho((Phi')^i l, V),
-  with rho(l, V) = delta rho(l, U) + beta ||l||_1, evaluated for the template
+  with rho(l, V) = l'drift + delta rho(l, U0) + |l|'step (see Discretisation), for the template
   directions or for any direction on demand; this scales to hundreds of
   variables with matrix-vector products.
 
@@ -58,55 +58,68 @@ def _sup_norm(region: ConvexSet) -> float:
 
 @dataclass(frozen=True)
 class Discretisation:
-    """Phi = e^{delta A} and the radii of the error boxes: ``first`` for Omega_0 (the
-    homogeneous and input remainders), ``step`` for the input term of each step.
+    """Phi = e^{delta A}, the exact effect of U's centre over a step, and the radii of the
+    error boxes: ``first`` for Omega_0, ``step`` for the input term of each step.
 
-    Each radius is the smaller, componentwise, of two sound bounds: the scalar
-    alpha, beta of the module docstring (infinity norm), and the boxes of Frehse et
-    al. (SpaceEx, CAV 2011), which use |A| entrywise and stay small for stiff
-    systems whose norm is large:
+    U is split into its centre u_c and U0 = U - u_c. The centre, constant, is
+    integrated exactly: ``drift`` = Phi1(A, delta) u_c with Phi1(A, delta) =
+    int_0^delta e^{As} ds. Only U0 varies in time and needs a remainder. Each
+    radius is the smaller, componentwise, of two sound bounds: the scalars alpha,
+    beta of the module docstring (infinity norm; beta for U0), and the boxes of
+    Frehse et al. (SpaceEx, CAV 2011), which use |A| entrywise and stay small for
+    stiff systems whose norm is large:
 
-        E+   = Phi2(|A|, delta) |A^2 X0|,    E_psi = Phi2(|A|, delta) |A U|,
+        first = Phi2(|A|, delta) (|A^2 X0| + |A u_c| + |A U0|),
+        step  = Phi2(|A|, delta) |A U0|,
         Phi2(M, delta) = sum_{i>=2} delta^i M^{i-2} / i!,
 
-    with |A^2 X0| and |A U| the largest absolute values over the sets (their
-    interval hulls). Then Omega_0 = CH(X0, Phi X0 + delta U) + box(first) and
-    V = delta U + box(step).
+    with |.| over a set its largest absolute values (interval hull). Then
+    Omega_0 = CH(X0, Phi X0 + drift + delta U0) + box(first) and
+    V = drift + delta U0 + box(step).
     """
 
     delta: float
     Phi: np.ndarray
+    drift: np.ndarray
+    U0: ConvexSet
     first: np.ndarray
     step: np.ndarray
 
     @staticmethod
     def of(A: np.ndarray, X0: ConvexSet, U: ConvexSet, delta: float) -> "Discretisation":
         n = A.shape[0]
+        centre = np.asarray(U.center, dtype=float)
+        U0 = U.minkowski_sum(Zonotope(-centre, np.zeros((n, 0))))
         a = _norm(A)
-        mu = _sup_norm(U)
         # e^{da} - 1 - da, without cancellation (infinite where it overflows)
         growth = math.expm1(delta * a) - delta * a if delta * a < 700 else math.inf
         if a == 0:
             alpha = beta = 0.0
         else:
-            alpha = growth * (_sup_norm(X0) + mu / a)
-            beta = growth * mu / a
+            alpha = growth * (_sup_norm(X0) + _sup_norm(U) / a)
+            beta = growth * _sup_norm(U0) / a
         block = np.zeros((3 * n, 3 * n))
         block[:n, :n] = np.abs(A) * delta
         block[:n, n:2 * n] = np.eye(n) * delta
         block[n:2 * n, 2 * n:] = np.eye(n) * delta
         with np.errstate(over="ignore", invalid="ignore"):
             phi2 = expm(block)[:n, 2 * n:]
+        integral = np.zeros((2 * n, 2 * n))
+        integral[:n, :n] = A * delta
+        integral[:n, n:] = np.eye(n) * delta
+        exponential = expm(integral)
+        Phi, phi1 = exponential[:n, :n], exponential[:n, n:]
+        varying = phi2 @ _largest(U0.linear_map(A))
+        constant = phi2 @ np.abs(A @ centre)
         e_plus = phi2 @ _largest(X0.linear_map(A @ A))
-        e_psi = phi2 @ _largest(U.linear_map(A))
-        box_first = np.where(np.isfinite(e_plus + e_psi), e_plus + e_psi, np.inf)
-        box_step = np.where(np.isfinite(e_psi), e_psi, np.inf)
-        first = np.minimum(np.full(n, alpha), box_first)
-        step = np.minimum(np.full(n, beta), box_step)
+        box_first = e_plus + constant + varying
+        first = np.minimum(np.full(n, alpha), np.where(np.isfinite(box_first), box_first,
+                                                       np.inf))
+        step = np.minimum(np.full(n, beta), np.where(np.isfinite(varying), varying, np.inf))
         if not (np.all(np.isfinite(first)) and np.all(np.isfinite(step))):
             raise ValueError(f"the discretisation error is not finite at delta = {delta}: "
                              "take a smaller step")
-        return Discretisation(delta, expm(A * delta), first, step)
+        return Discretisation(delta, Phi, phi1 @ centre, U0, first, step)
 
 
 def _largest(region: ConvexSet) -> np.ndarray:
@@ -162,7 +175,7 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
     """The LGG09 support-function flowpipe (module docstring)."""
     A = _check(A, X0, U)
     disc = Discretisation.of(A, X0, U, delta)
-    PhiT = disc.Phi.T
+    PhiT, U0 = disc.Phi.T, disc.U0
 
     def support(d: np.ndarray) -> np.ndarray:
         values = np.empty(steps)
@@ -170,12 +183,12 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
         inputs = 0.0            # sum_{i<k} rho((Phi')^i d, V)
         for k in range(steps):
             moved = PhiT @ ell
-            omega0 = max(X0.support_function(ell),
-                         X0.support_function(moved) + delta * U.support_function(ell)) \
+            step_input = float(ell @ disc.drift) + delta * U0.support_function(ell)
+            omega0 = max(X0.support_function(ell), X0.support_function(moved) + step_input) \
                 + float(np.abs(ell) @ disc.first)
             values[k] = omega0 + inputs
             # the input term picked up between step k and k+1: rho(Phi'^k d, V)
-            inputs += delta * U.support_function(ell) + float(np.abs(ell) @ disc.step)
+            inputs += step_input + float(np.abs(ell) @ disc.step)
             ell = moved
         return values
 
@@ -208,10 +221,10 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     if Z0 is None or ZU is None:
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)
-    n = A.shape[0]
-    V = Zonotope(delta * ZU.c, np.hstack([delta * ZU.G, np.diag(disc.step)]))
-    hull = _first_hull(Z0, disc.Phi, Zonotope(delta * ZU.c, delta * ZU.G))
+    V = Zonotope(disc.drift, np.hstack([delta * ZU.G, np.diag(disc.step)]))
+    hull = _first_hull(Z0, disc.Phi, Zonotope(disc.drift, delta * ZU.G))
     omega0 = Zonotope(hull.c, np.hstack([hull.G, np.diag(disc.first)]))
+    n = A.shape[0]
     sets: list[Zonotope] = []
     homogeneous = omega0
     accumulated = Zonotope(np.zeros(n), np.zeros((n, 0)))
