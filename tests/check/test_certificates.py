@@ -233,3 +233,25 @@ def test_findings(tmp_path):
     assert abs(state[9]) > np.deg2rad(15)          # wz
     assert found["vc_pc_switching"].verdict is Verdict.VIOLATED
     assert found["vc_pc_switching"].witness["mode"] == "vc"
+
+
+@pytest.mark.parametrize("text, code, line", [
+    ("property p on S: bounded P.m given { v = 1; } P.x < 1;\n", "HHV010", 12),
+    ("property p on S: bounded P.m P.x < 1 or P.x > 2;\n", "HHV039", 12),
+    ("property p on S: bounded P.q P.x < 1;\n", "HHV013", 12),
+    ("property p on S: hinf P.m from v to P.x below 1;\n", "HHV010", 12),
+    ("property p on S: hinf P.m from w to P.x below -1;\n", "HHV036", 12),
+    ("property p on S: bounded m P.x < 1;\n", "HHV027", 12),
+    ("property p on S: stable_switching R {m};\n", "HHV028", 12),
+])
+def test_bad_loop_properties(tmp_path, text, code, line):
+    from hhv.errors import SpecError
+    from hhv.lang.loader import load
+
+    base = (SCALAR % dict(a=1, b=1, h=1, limit=1, gamma=2)).split("property")[0]
+    path = tmp_path / "bad.hhv"
+    path.write_text(base + text)
+    with pytest.raises(SpecError) as info:
+        load(path)
+    found = info.value.diagnostics[0]
+    assert found.code.value == code and found.span.line == line, found
