@@ -107,7 +107,7 @@ def check_hinf(model: Model, prop: Property) -> Result:
     if "P" in certificate.matrices:
         details["P"] = certificate.matrices["P"].tolist()
     if norm >= gamma:
-        frequency, gain = _peak(A, B, C, D, norm)
+        frequency, gain = _peak(A, B, C, D)
         if gain >= gamma:
             return _result(model, prop, Verdict.VIOLATED, start, method, f"||T||_inf = "
                            f"{norm:.6g} >= {gamma:g}: at {frequency:.6g} rad/s the gain is "
@@ -126,7 +126,7 @@ def check_hinf(model: Model, prop: Property) -> Result:
                    f"method gives {norm:.6g}", gamma - norm, None, details)
 
 
-def _peak(A, B, C, D, norm: float) -> tuple[float, float]:
+def _peak(A, B, C, D) -> tuple[float, float]:
     """The frequency of largest gain on a fine logarithmic grid around the poles."""
     poles = np.abs(np.linalg.eigvals(A))
     grid = np.concatenate([[0.0], np.geomspace(max(poles.min() * 1e-3, 1e-6),
