@@ -108,3 +108,36 @@ def test_200_random_systems_sound_and_precise():
         worst_gap = max(worst_gap, (zonotope - truth) / scale)
         assert zonotope - truth <= 0.1 * scale
     assert worst_gap > 0  # the comparison is not vacuous
+
+
+def test_random_simulations_stay_inside_the_flowpipes():
+    """Random initial states in X0 and random piecewise-constant inputs in U (simulated with
+    scipy's solve_ivp): every simulated state lies in the zonotope of its time interval,
+    and below both algorithms' bounds in random directions."""
+    from scipy.integrate import solve_ivp
+
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        A, X0, U, _direction, horizon = _random_system(rng)
+        n, steps = A.shape[0], 200
+        delta = horizon / steps
+        zonotopes = reach_zonotope(A, X0, U, delta, steps, order=10)
+        supports = reach_support(A, X0, U, delta, steps)
+        directions = rng.normal(size=(4, n))
+        for _run in range(3):
+            x0 = rng.uniform(X0.low, X0.high)
+            switch = np.sort(rng.uniform(0, horizon, size=8))
+            inputs = rng.uniform(U.low, U.high, size=(9, n))
+
+            def field(t, x, switch=switch, inputs=inputs):
+                return A @ x + inputs[np.searchsorted(switch, t)]
+
+            times = np.linspace(0, horizon * (1 - 1e-9), 60)
+            solution = solve_ivp(field, (0, horizon), x0, t_eval=times, rtol=1e-10,
+                                 atol=1e-12, max_step=delta)
+            for t, x in zip(solution.t, solution.y.T):
+                k = min(int(t / delta), steps - 1)
+                assert zonotopes.sets[k].contains(x, tol=1e-7)
+                for d in directions:
+                    assert d @ x <= supports.support(d)[k] + 1e-7
+                    assert d @ x <= zonotopes.support(d)[k] + 1e-7
