@@ -129,7 +129,7 @@ def test_random_simulations_stay_inside_the_flowpipes():
             switch = np.sort(rng.uniform(0, horizon, size=8))
             inputs = rng.uniform(U.low, U.high, size=(9, n))
 
-            def field(t, x, switch=switch, inputs=inputs):
+            def field(t, x, switch=switch, inputs=inputs, A=A):
                 return A @ x + inputs[np.searchsorted(switch, t)]
 
             times = np.linspace(0, horizon * (1 - 1e-9), 60)

@@ -1,0 +1,85 @@
+"""Hybrid reachability: a thermostat and a bouncing ball, against simulations with event
+detection (scipy solve_ivp), and the jump bound."""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
+from hhv.sets import Box, Point
+
+ONE = np.array([1.0])
+
+# heat on: x' = -x + 2 while x <= 1.5; off: x' = -x while x >= 0.5
+THERMOSTAT = (
+    [LinearMode("on", np.array([[-1.0]]), Point([2.0]), ((ONE, 1.5),)),
+     LinearMode("off", np.array([[-1.0]]), Point([0.0]), ((-ONE, -0.5),))],
+    [LinearEdge("on", "off", ((-ONE, -1.5),), np.eye(1), np.zeros(1)),
+     LinearEdge("off", "on", ((ONE, 0.5),), np.eye(1), np.zeros(1))],
+)
+
+
+def simulate_thermostat(x0, horizon):
+    t, x, mode, samples = 0.0, x0, "on", []
+    while t < horizon:
+        rate = 2.0 if mode == "on" else 0.0
+        level = 1.5 if mode == "on" else 0.5
+
+        def event(_t, y, level=level):
+            return y[0] - level
+        event.terminal = True
+        solution = solve_ivp(lambda _t, y, rate=rate: -y + rate, (t, horizon), [x],
+                             events=event, max_step=0.01, rtol=1e-10, atol=1e-12)
+        samples.extend(zip(solution.t, solution.y[0], [mode] * len(solution.t)))
+        t, x = solution.t[-1], solution.y[0, -1]
+        mode = "off" if mode == "on" else "on"
+    return samples
+
+
+def test_thermostat_bounds_and_simulations():
+    modes, edges = THERMOSTAT
+    result = reach_hybrid(modes, edges, [("on", Box([0.6], [0.7]))], 5.0, 0.01)
+    assert result.complete and result.modes_reached() == {"on", "off"}
+    assert 1.5 <= result.bound([1.0]) <= 1.5 + 0.05        # the invariant caps x
+    assert -result.bound([-1.0]) >= 0.5 - 0.05
+    for x0 in (0.6, 0.65, 0.7):
+        for t, x, mode in simulate_thermostat(x0, 5.0):
+            assert x <= result.bound([1.0], t, t, mode) + 1e-6
+            assert -x <= result.bound([-1.0], t, t, mode) + 1e-6
+
+
+# a ball: x' = v, v' = -9.81 while x >= 0; at x <= 0 with v <= 0, v := -0.75 v
+BALL = (
+    [LinearMode("fall", np.array([[0.0, 1.0], [0.0, 0.0]]), Point([0.0, -9.81]),
+                ((np.array([-1.0, 0.0]), 0.0),))],
+    [LinearEdge("fall", "fall", ((np.array([1.0, 0.0]), 0.0), (np.array([0.0, 1.0]), 0.0)),
+                np.diag([1.0, -0.75]), np.zeros(2))],
+)
+
+
+def test_bouncing_ball_against_its_exact_trajectory():
+    modes, edges = BALL
+    result = reach_hybrid(modes, edges, [("fall", Box([10.0, 0.0], [10.2, 0.0]))], 3.0,
+                          0.005, max_jumps=5)
+    assert result.complete
+    assert 10.2 <= result.bound([1.0, 0.0]) <= 10.3     # never above the start
+    for h in (10.0, 10.1, 10.2):
+        t, x, v = 0.0, h, 0.0
+        for _bounce in range(3):                         # exact parabolas between bounces
+            fall = (v + np.sqrt(v * v + 2 * 9.81 * x)) / 9.81
+            for s in np.linspace(0, fall, 50):
+                if t + s > 3.0:
+                    break
+                height, speed = x + v * s - 4.905 * s * s, v - 9.81 * s
+                window = (t + s, t + s)
+                assert height <= result.bound([1.0, 0.0], *window) + 1e-6
+                assert speed <= result.bound([0.0, 1.0], *window) + 1e-6
+                assert -speed <= result.bound([0.0, -1.0], *window) + 1e-6
+            impact = v - 9.81 * fall
+            t, x, v = t + fall, 0.0, -0.75 * impact
+
+
+def test_jump_bound_makes_the_result_incomplete():
+    modes, edges = BALL
+    result = reach_hybrid(modes, edges, [("fall", Box([10.0, 0.0], [10.2, 0.0]))], 6.0,
+                          0.01, max_jumps=1)
+    assert not result.complete and "jump bound" in result.reason
