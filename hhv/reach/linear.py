@@ -248,10 +248,3 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
         return values
 
     return Flowpipe(delta, steps, support, sets if keep_sets else None)
-
-
-def interval_hulls(flowpipe: Flowpipe) -> list[Box]:
-    """The interval hull of each set of a zonotope flowpipe."""
-    if flowpipe.sets is None:
-        raise ValueError("a support-function flowpipe has no sets; ask for directions")
-    return [s.interval_hull() for s in flowpipe.sets]
