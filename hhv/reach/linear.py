@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from hhv.sets import Box, ConvexSet, Zonotope
+from hhv.sets import ConvexSet, Zonotope
 from hhv.sets.basic import _as_zonotope
 
 
