@@ -32,7 +32,7 @@ import numpy as np
 
 from hhv.reach.linear import reach_zonotope
 from hhv.sets import ConvexSet, Zonotope
-from hhv.sets.basic import _as_zonotope
+from hhv.sets import to_zonotope
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,7 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
     """The reachable sets over [0, horizon] (module docstring)."""
     by_name = {m.name: m for m in modes}
     result = HybridFlowpipe()
-    queue = [(name, _as_zonotope(region) or region, 0.0, 0.0, 0) for name, region in initial]
+    queue = [(name, to_zonotope(region) or region, 0.0, 0.0, 0) for name, region in initial]
     while queue:
         name, start, low, high, jumps = queue.pop(0)
         mode = by_name[name]
@@ -151,7 +151,7 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
                 other = g.interval_hull()
                 hull = type(hull)(np.minimum(hull.low, other.low),
                                   np.maximum(hull.high, other.high))
-            after = _as_zonotope(hull).linear_map(edge.M)
+            after = to_zonotope(hull).linear_map(edge.M)
             after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
             first_low, _ = piece.window(hits[0][0])
             _, last_high = piece.window(hits[-1][0])

@@ -43,7 +43,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from hhv.sets import ConvexSet, Zonotope
-from hhv.sets.basic import _as_zonotope
+from hhv.sets import to_zonotope
 
 
 def _norm(matrix: np.ndarray) -> float:
@@ -217,7 +217,7 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     ``keep_sets=False`` skips the explicit sets (bounds only, little memory).
     """
     A = _check(A, X0, U)
-    Z0, ZU = _as_zonotope(X0), _as_zonotope(U)
+    Z0, ZU = to_zonotope(X0), to_zonotope(U)
     if Z0 is None or ZU is None:
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)

@@ -8,6 +8,16 @@ half-space. The spec language uses them for initial sets and disturbance
 bounds; the reachability algorithms of :mod:`hhv.reach` for flowpipes.
 """
 
-from hhv.sets.basic import Box, ConvexSet, Ellipsoid, HalfSpace, Point, Polyhedron, Zonotope
+from hhv.sets.basic import (
+    Box,
+    ConvexSet,
+    Ellipsoid,
+    HalfSpace,
+    Point,
+    Polyhedron,
+    Zonotope,
+    to_zonotope,
+)
 
-__all__ = ["Box", "ConvexSet", "Ellipsoid", "HalfSpace", "Point", "Polyhedron", "Zonotope"]
+__all__ = ["Box", "ConvexSet", "Ellipsoid", "HalfSpace", "Point", "Polyhedron", "Zonotope",
+           "to_zonotope"]

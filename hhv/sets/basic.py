@@ -62,7 +62,7 @@ class ConvexSet(ABC):
             return self._shifted(other.c)
         if isinstance(self, Zonotope) and self.G.shape[1] == 0:
             return other._shifted(self.c)
-        left, right = _as_zonotope(self), _as_zonotope(other)
+        left, right = to_zonotope(self), to_zonotope(other)
         if left is None or right is None:
             raise TypeError(f"the sum of a {type(self).__name__} and a {type(other).__name__} "
                             "is not one of hhv's sets; take the interval hull or a zonotope first")
@@ -296,7 +296,8 @@ class Ellipsoid(ConvexSet):
         return Ellipsoid(self.c + offset, self.Q)
 
 
-def _as_zonotope(value: ConvexSet) -> Zonotope | None:
+def to_zonotope(value: ConvexSet) -> Zonotope | None:
+    """The set as a zonotope when it is one exactly (zonotope, point, box), else None."""
     if isinstance(value, Zonotope):
         return value
     if isinstance(value, Box):
