@@ -31,8 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hhv.reach.linear import reach_zonotope
-from hhv.sets import ConvexSet, Zonotope
-from hhv.sets import to_zonotope
+from hhv.sets import ConvexSet, Zonotope, to_zonotope
 
 
 @dataclass(frozen=True)

@@ -42,8 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from hhv.sets import ConvexSet, Zonotope
-from hhv.sets import to_zonotope
+from hhv.sets import ConvexSet, Zonotope, to_zonotope
 
 
 def _norm(matrix: np.ndarray) -> float:
