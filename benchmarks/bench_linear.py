@@ -11,13 +11,22 @@ benchmarks/spaceex.py, and runs hhv's support-function (LGG09) and zonotope
 
 Peak memory is the largest allocation tracemalloc sees during the run.
 
-    python benchmarks/bench_linear.py [--spaceex DIR] [--repeat 3]
+With ``--peers`` the same instances also run in Hylaa, in the same run, from a virtual
+environment the script creates (benchmarks/.peers-venv: hylaa from PyPI with
+swiglpk 5.0.10, the version whose array conversion works; see
+../shared/research/peer_runs.md). Hylaa's default mode is simulation-equivalent: exact
+at the time steps, not a dense-time bound. CORApy is not on PyPI and is not run here.
+
+    python benchmarks/bench_linear.py [--spaceex DIR] [--repeat 3] [--peers]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -31,6 +40,7 @@ from hhv.reach.linear import reach_support, reach_zonotope  # noqa: E402
 from hhv.sets import Box  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "spaceex"
+PEERS_VENV = Path(__file__).resolve().parent / ".peers-venv"
 
 #: (name, model, scenario, horizon, step, output: ("x", index) or ("y", row), limit, algorithms)
 INSTANCES = [
@@ -58,11 +68,37 @@ def run(model, algorithm: str, horizon: float, step: float, direction) -> tuple[
     return -flowpipe.bound(-direction), flowpipe.bound(direction)
 
 
+def peers_python() -> Path:
+    """The peers' interpreter, creating its virtual environment the first time."""
+    python = PEERS_VENV / "bin" / "python"
+    if not python.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(PEERS_VENV)], check=True)
+        subprocess.run([str(python), "-m", "pip", "install", "-q", "hylaa==2.0.2",
+                        "swiglpk==5.0.10"], check=True)
+    return python
+
+
+def run_hylaa(python: Path, model, horizon, step, direction, limit, approx) -> dict:
+    with tempfile.TemporaryDirectory() as scratch:
+        instance = Path(scratch) / "instance.npz"
+        np.savez(instance, A=model.A, B=model.B, c=direction, x_low=model.x_low,
+                 x_high=model.x_high, u_low=model.u_low, u_high=model.u_high, step=step,
+                 horizon=horizon, limit=limit)
+        out = subprocess.run([str(python), str(Path(__file__).parent / "peers" / "hylaa_run.py"),
+                              str(instance), approx], capture_output=True, text=True,
+                             timeout=1800, cwd=scratch)
+    if out.returncode != 0:
+        return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1][:80]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spaceex", type=Path, default=DEFAULT)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--peers", action="store_true", help="also run Hylaa (see above)")
     args = parser.parse_args()
+    python = peers_python() if args.peers else None
     print(f"{'instance':24s} {'algorithm':9s} {'step':>7s} {'time (s)':>9s} {'peak MB':>8s}"
           f"  {'range of the output':28s} verdict")
     for name, model_file, scenario, horizon, step, output, limit, algorithms in INSTANCES:
@@ -86,6 +122,16 @@ def main() -> None:
                            f"<= {limit:g}: not proved at this step")
             print(f"{name:24s} {algorithm:9s} {step:7.4f} {min(times):9.3f} {peak:8.1f}  "
                   f"[{low:11.4e}, {high:11.4e}]   {verdict}")
+        if python is not None and limit is not None:
+            for approx, label in (("none", "Hylaa"), ("lgg", "Hylaa-LGG")):
+                found = run_hylaa(python, model, horizon, step, direction, limit, approx)
+                if "error" in found:
+                    print(f"{name:24s} {label:9s} {step:7.4f} {'-':>9s} {'-':>8s}  "
+                          f"failed: {found['error']}")
+                    continue
+                answer = "error reachable" if found["error_reachable"] else "safe"
+                print(f"{name:24s} {label:9s} {step:7.4f} {found['time_s']:9.3f} {'-':>8s}  "
+                      f"{'(no bound; checks the limit)':28s} <= {limit:g}: {answer}")
 
 
 if __name__ == "__main__":
