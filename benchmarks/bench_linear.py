@@ -43,6 +43,9 @@ DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "space
 PEERS_VENV = Path(__file__).resolve().parent / ".peers-venv"
 
 #: (name, model, scenario, horizon, step, output: ("x", index) or ("y", row), limit, algorithms)
+#: Hylaa runs each instance at the same step, except ISS: at 0.002 it takes more than ten
+#: minutes here, so it runs at 0.1 as in ARCH-COMP (PEER_STEP).
+PEER_STEP = {"iss270 y3, T=20": 0.1}
 INSTANCES = [
     ("helicopter28 x8", "helicopter28/heli.xml", "helicopter28/x8_over_time.cfg", 30.0, 0.01,
      ("x", 7), None, ("support", "zonotope")),
@@ -123,15 +126,16 @@ def main() -> None:
             print(f"{name:24s} {algorithm:9s} {step:7.4f} {min(times):9.3f} {peak:8.1f}  "
                   f"[{low:11.4e}, {high:11.4e}]   {verdict}")
         if python is not None and limit is not None:
+            peer_step = PEER_STEP.get(name, step)
             for approx, label in (("none", "Hylaa"), ("lgg", "Hylaa-LGG")):
-                found = run_hylaa(python, model, horizon, step, direction, limit, approx)
+                found = run_hylaa(python, model, horizon, peer_step, direction, limit, approx)
                 if "error" in found:
-                    print(f"{name:24s} {label:9s} {step:7.4f} {'-':>9s} {'-':>8s}  "
+                    print(f"{name:24s} {label:9s} {peer_step:7.4f} {'-':>9s} {'-':>8s}  "
                           f"failed: {found['error']}")
                     continue
                 answer = "error reachable" if found["error_reachable"] else "safe"
-                print(f"{name:24s} {label:9s} {step:7.4f} {found['time_s']:9.3f} {'-':>8s}  "
-                      f"{'(no bound; checks the limit)':28s} <= {limit:g}: {answer}")
+                print(f"{name:24s} {label:9s} {peer_step:7.4f} {found['time_s']:9.3f} "
+                      f"{'-':>8s}  {'(no bound; checks the limit)':28s} <= {limit:g}: {answer}")
 
 
 if __name__ == "__main__":
