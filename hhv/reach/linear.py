@@ -1,37 +1,37 @@
 """Reachable sets of x' = A x + u, u(t) in U (any measurable input), x(0) in X0,
 over [0, N delta], sound in dense time.
 
-Both algorithms discretise with the error terms of Girard (HSCC 2005) and Le
-Guernic and Girard (NAHS 2010), in the infinity norm: with Phi = e^{delta A},
-a = ||A||_inf, mu = sup_{u in U} ||u||_inf, R0 = sup_{x in X0} ||x||_inf,
+With Phi = e^{delta A}, U split into its centre u_c and U0 = U - u_c, and
+drift = Phi1(A, delta) u_c (the exact effect of the constant centre over a step,
+Phi1 = int_0^delta e^{As} ds):
 
-    alpha = (e^{delta a} - 1 - delta a) (R0 + mu / a),
-    beta  = (e^{delta a} - 1 - delta a) mu / a,
-    Omega_0     = CH(X0, Phi X0 + delta U) + alpha B   contains x([0, delta]),
-    Omega_{k+1} = Phi Omega_k + delta U + beta B       contains x([(k+1) delta, (k+2) delta]),
+    Omega_0     = CH(X0, Phi X0 + drift + delta U0) + box(first)   contains x([0, delta]),
+    Omega_{k+1} = Phi Omega_k + V,  V = drift + delta U0 + box(step),
+                  and Omega_k contains x([k delta, (k+1) delta]).
 
-B the unit ball of the infinity norm. The input term holds for every measurable
-u(s) in U: the integral of e^{A(delta - s)} u(s) is delta * (mean of u, in U)
-plus a remainder of norm at most beta. For stiff systems (large ||A||) the
-componentwise boxes of :class:`Discretisation` replace alpha B and beta B
-where they are smaller.
+The boxes bound the remainders: of the interpolation of e^{At} x0 between x0 and
+Phi x0, of the constant input's path, and of the time-varying part, whose
+integral over a step is delta * (its mean, in U0) plus at most box(step), for
+every measurable u. :class:`Discretisation` takes, componentwise, the smaller of
+the infinity-norm terms of Girard (HSCC 2005) and Le Guernic and Girard (NAHS
+2010) and the entrywise Phi2(|A|) boxes of Frehse et al. (CAV 2011).
 
 * :func:`reach_zonotope` (GLGM06 style, wrapping-free): Omega_k = Phi^k Omega_0 +
   S_k, where the homogeneous part Phi^k Omega_0 is mapped exactly (its number
-  of generators never grows) and the input part S_{k+1} = S_k + Phi^k V,
-  V = delta U + beta B, is reduced to a bounded order after each sum; the
-  reduction errors add up but are never multiplied by Phi again.
+  of generators never grows) and the input part S_{k+1} = S_k + Phi^k V is
+  reduced to a bounded order after each sum; the reduction errors add up but
+  are never multiplied by Phi again.
 * :func:`reach_support` (LGG09 style): no set is formed. For a direction l,
   rho(l, Omega_k) = rho((Phi')^k l, Omega_0) + sum_{i<k} rho((Phi')^i l, V),
-  with rho(l, V) = l'drift + delta rho(l, U0) + |l|'step (see Discretisation), for the template
+  with rho(l, V) = l'drift + delta rho(l, U0) + |l|'step, for the template
   directions or for any direction on demand; this scales to hundreds of
   variables with matrix-vector products.
 
 The convex hull of Omega_0 is enclosed as in Girard 2005 (zonotopes: only the
 combinations of x with its own image are needed) or evaluated exactly (support
-functions: the larger of the two sets' values).
-Rounding errors of the matrix exponential and of the products (relative
-~1e-15 per step) are not enclosed by interval arithmetic.
+functions: the larger of the two sets' values). Rounding errors of the matrix
+exponential and of the products (relative ~1e-15 per step) are not enclosed by
+interval arithmetic.
 """
 
 from __future__ import annotations
