@@ -36,6 +36,9 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
             assert "not supported yet" in result["message"]
         elif result["method"].startswith("untimed product"):
             assert "untimed abstraction" in result["message"]
+        elif result["method"].startswith("hybrid reachability"):
+            # the mission's flows hold Omega(Theta): not linear, so not decided yet
+            assert result["verdict"] == "unknown" and "nonlinear" in result["message"]
         else:
             assert result["method"].startswith("LMI")
             assert result["certificate"]["solver"] == "clarabel" or \
@@ -125,9 +128,11 @@ def test_unsupported_property_kinds_are_never_proved(tmp_path):
         }
         system S = A || A2;
         property trivially_true on S: always A.x < 1 [m];
+        property bounded on S: always A.x < 1 [m] with { horizon = 1 [s]; };
         property also on S: never A.x > 5 [m];
         property reach on S: eventually A in m within 1 [s];
     """))
     results = check_file(spec)
-    assert [r.verdict.value for r in results] == ["unknown"] * 3
-    assert all("not supported yet" in r.message for r in results)
+    assert [r.verdict.value for r in results] == ["unknown", "proved", "unknown", "unknown"]
+    assert "horizon" in results[0].message         # reachability is bounded in time
+    assert all("not supported yet" in r.message for r in results[2:])

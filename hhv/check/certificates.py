@@ -32,9 +32,8 @@ from hhv.check.verdict import Result, Verdict
 from hhv.control import lmi
 from hhv.control.hinf import hinf_norm
 from hhv.control.loop import Loop, LoopError, mode_loop
-from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import affine_form, variables
-from hhv.model.property import And, Property, PropertyKind
+from hhv.model.property import Property, PropertyKind, conjuncts
 from hhv.model.system import Model
 
 
@@ -141,21 +140,10 @@ def _peak(A, B, C, D) -> tuple[float, float]:
 # ---------------------------------------------------------------------------------------
 
 
-def _constraints(prop: Property) -> list[LinearConstraint]:
-    found, stack = [], [prop.predicate]
-    while stack:
-        part = stack.pop()
-        if isinstance(part, And):
-            stack.extend(reversed(part.operands))
-        else:
-            found.append(part)
-    return found
-
-
 def check_bounded(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     query = prop.loop
-    constraints = _constraints(prop)
+    constraints = conjuncts(prop.predicate)
     needed = {_short(v) for c in constraints for v in variables(c.lhs) | variables(c.rhs)}
     method = "LMI (invariant ellipsoids)"
     try:

@@ -13,6 +13,7 @@ from typing import Callable
 
 from hhv.check.certificates import ANALYSES as CERTIFICATE_ANALYSES
 from hhv.check.discrete import ANALYSES as DISCRETE_ANALYSES
+from hhv.check.reachability import ANALYSES as REACHABILITY_ANALYSES
 from hhv.check.verdict import Report, Result, Verdict
 from hhv.errors import SpecError, UsageError
 from hhv.lang.loader import load
@@ -23,7 +24,8 @@ from hhv.model.system import Model
 Analysis = Callable[[Model, Property], Result]
 
 #: The analysis for each property kind. Kinds missing here are reported as unknown.
-ANALYSES: dict[PropertyKind, Analysis] = {**DISCRETE_ANALYSES, **CERTIFICATE_ANALYSES}
+ANALYSES: dict[PropertyKind, Analysis] = {**DISCRETE_ANALYSES, **CERTIFICATE_ANALYSES,
+                                          **REACHABILITY_ANALYSES}
 
 _WHAT_IS_NEEDED = {
     PropertyKind.ALWAYS: "a safety property over states needs reachability analysis",

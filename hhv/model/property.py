@@ -143,3 +143,15 @@ class Property:
     span: Span
     events: tuple[str, ...] = ()
     loop: LoopQuery | None = None
+
+
+def conjuncts(predicate) -> list:
+    """The operands of a conjunction, flattened, in order (a non-conjunction is one)."""
+    found, stack = [], [predicate]
+    while stack:
+        part = stack.pop()
+        if isinstance(part, And):
+            stack.extend(reversed(part.operands))
+        else:
+            found.append(part)
+    return found

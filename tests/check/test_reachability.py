@@ -1,0 +1,70 @@
+"""`always` by hybrid reachability on a linear product: a thermostat with a disturbance,
+against simulations; and the honest unknown on the helicopter mission (Omega)."""
+
+import textwrap
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hhv.check.runner import check_file
+from hhv.check.verdict import Verdict
+
+ROOM = """\
+automaton Heater {
+  state x;
+  input disturbance d in box(-0.05, 0.05);
+  mode on  { flow { der(x) = -x + 2 + d; } inv { x <= 1.5; } }
+  mode off { flow { der(x) = -x + d; } inv { x >= 0.5; } }
+  initial on { x in box(0.6, 0.7); }
+  edge on -> off when x >= 1.5;
+  edge off -> on when x <= 0.5;
+}
+automaton Clock {
+  state t;
+  mode run { flow { der(t) = 1; } }
+  initial run { t in point(0); }
+}
+system Room = Heater || Clock;
+property warm on Room: always Heater.x < 1.6 and Heater.x > 0.4
+    with { horizon = 10 [s]; step = 0.01 [s]; };
+property tight on Room: always Heater.x < 1.45 with { horizon = 10 [s]; };
+property open on Room: always Heater.x < 2;
+"""
+
+
+def test_thermostat(tmp_path):
+    path = tmp_path / "room.hhv"
+    path.write_text(textwrap.dedent(ROOM))
+    found = {r.property: r for r in check_file(path)}
+    warm = found["warm"]
+    assert warm.verdict is Verdict.PROVED and warm.method.startswith("hybrid reachability")
+    assert warm.certificate["complete"] and warm.certificate["modes_reached"] == [
+        "(off, run)", "(on, run)"]
+    upper, lower = (e["bound"] for e in warm.certificate["constraints"])
+    assert upper >= 1.5 and -lower <= 0.5        # the invariants are reached
+    # simulations with random disturbance signals stay inside the proved bounds
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x, t, on = rng.uniform(0.6, 0.7), 0.0, True
+        while t < 10.0:
+            d = rng.uniform(-0.05, 0.05)
+            level = 1.5 if on else 0.5
+
+            def event(_t, y, level=level):
+                return y[0] - level
+            event.terminal = True
+            span = (t, min(10.0, t + 0.5))
+            sol = solve_ivp(lambda _t, y, d=d, on=on: -y + (2 if on else 0) + d, span, [x],
+                            events=event, max_step=0.01, rtol=1e-10, atol=1e-12)
+            assert np.all(sol.y[0] <= upper + 1e-9) and np.all(sol.y[0] >= -lower - 1e-9)
+            x, t = sol.y[0, -1], sol.t[-1]
+            if sol.status == 1:
+                on = not on
+    assert found["tight"].verdict is Verdict.UNKNOWN     # 1.45 < 1.5: not provable
+    assert found["open"].verdict is Verdict.UNKNOWN and "horizon" in found["open"].message
+
+
+def test_mission_is_unknown_with_the_reason(specs_dir):
+    found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
+    assert found["above_ground"].verdict is Verdict.UNKNOWN
+    assert "nonlinear" in found["above_ground"].message
