@@ -84,7 +84,7 @@ def check_hinf(model: Model, prop: Property) -> Result:
     except LoopError as error:
         return _result(model, prop, Verdict.UNKNOWN, start, method, str(error))
     method = _method(method, loop, query.linearised)
-    C = loop.row(output.coefficients, output.rows)
+    C = loop.matrix(output)
     start_w, columns = 0, None
     for name, dim, _bound in loop.disturbances:
         if name == f"{query.component}.{query.disturbance}":
@@ -169,18 +169,18 @@ def check_bounded(model: Model, prop: Property) -> Result:
     rows, report, solver_runs, worst = [], [], [], None
     ellipsoids: dict[bytes, lmi.Certificate] = {}
     for constraint in constraints:
-        form = constraint.affine()
-        a = loop.row(form.coefficients, 1)[0]
-        limit = -float(form.constant[0, 0])
-        if constraint.op in (">", ">="):
-            a, limit = -a, -limit
-        rows.append((constraint, a, limit))
-    for constraint, a, limit in rows:
+        for form, limit, strict in constraint.bounds():
+            rows.append((constraint, loop.matrix(form)[0], limit, strict))
+    for constraint, a, limit, strict in rows:
         room = limit - float(a @ x_e)
         entry = {"constraint": constraint.text, "limit": limit,
                  "at_equilibrium": float(a @ x_e)}
-        if room <= 0:
+        if room < 0 or (strict and room == 0):
             entry.update(verdict="violated", margin=room)
+            report.append(entry)
+            continue
+        if room == 0:  # a <= c met with equality at the equilibrium: no room for an ellipsoid
+            entry.update(verdict="unknown", margin=None)
             report.append(entry)
             continue
         keep = lmi.relevant_states(loop.A, a[None, :])
@@ -202,7 +202,7 @@ def check_bounded(model: Model, prop: Property) -> Result:
             entry.update(verdict="proved", margin=limit - bound)
         else:
             entry.update(verdict="unknown", margin=None)
-            witness = _worst_case(loop, a, keep, half, w_center, x_e, limit)
+            witness = _worst_case(loop, a, keep, half, w_center, x_e, limit, strict)
             if witness is not None:
                 entry.update(verdict="violated", margin=limit - witness["value"])
                 worst = worst or (constraint, witness)
@@ -240,10 +240,11 @@ def check_bounded(model: Model, prop: Property) -> Result:
 
 
 def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
-                w_center: np.ndarray, x_e: np.ndarray, limit: float,
+                w_center: np.ndarray, x_e: np.ndarray, limit: float, strict: bool,
                 horizon: float = 60.0, dt: float = 0.01) -> dict | None:
     """The bang-bang disturbance that maximises a'x(T) from the equilibrium, simulated
-    exactly for piecewise-constant inputs; a witness if a'x(T) crosses the limit."""
+    exactly for piecewise-constant inputs; a witness if a'x(T) breaks a'x < limit
+    (``strict``) or a'x <= limit."""
     A, E = loop.A[np.ix_(keep, keep)], loop.E[keep]
     n, q = A.shape[0], E.shape[1]
     aug = np.zeros((n + q, n + q))
@@ -258,7 +259,8 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
         g[k] = row @ Gamma
         row = row @ Phi
     cumulative = np.cumsum(np.abs(g) @ half)
-    crossing = np.flatnonzero(float(a @ x_e) + cumulative >= limit)
+    values = float(a @ x_e) + cumulative
+    crossing = np.flatnonzero(values >= limit if strict else values > limit)
     if crossing.size == 0:
         return None
     count = int(crossing[0]) + 1          # T = count * dt
@@ -269,7 +271,7 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
     for j in range(count):
         z = Phi @ z + Gamma @ (inputs[j] - w_center)
     value = float(a @ x_e + a[keep] @ z)
-    if value < limit:
+    if value < limit or (value == limit and not strict):
         return None
     segments = []
     for j in range(count):

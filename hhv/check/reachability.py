@@ -28,7 +28,7 @@ import numpy as np
 from hhv.check.verdict import Result, Verdict
 from hhv.compose.product import ProductEdge, _Context, compose, composed_flows
 from hhv.model.automaton import LinearConstraint
-from hhv.model.expr import affine_form
+from hhv.model.expr import Var, VarKind, affine_form
 from hhv.model.property import Property, PropertyKind, conjuncts
 from hhv.model.system import Model
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
@@ -68,13 +68,12 @@ class _Linearised:
             total += dim
         self.n = total
 
-    def row(self, coefficients: dict, rows: int) -> np.ndarray:
-        matrix = np.zeros((rows, self.n))
-        for name, value in coefficients.items():
-            if name not in self.offsets:
-                raise _Unsupported(f"{name} is not a state")
-            matrix[:, self.offsets[name]:self.offsets[name] + value.shape[1]] += value
-        return matrix
+    def matrix(self, form) -> np.ndarray:
+        """An affine form's coefficients as a matrix over the stacked states."""
+        try:
+            return form.matrix(self.states)
+        except KeyError as missing:
+            raise _Unsupported(f"{missing} is not a state") from None
 
     def flow(self, mode) -> tuple[np.ndarray, Box]:
         A = np.zeros((self.n, self.n))
@@ -111,7 +110,7 @@ class _Linearised:
             form = left.plus(right.scaled(-np.ones((1, 1))))
             if any(v not in self.offsets for v in form.coefficients):
                 continue
-            a = self.row(form.coefficients, 1)[0]
+            a = self.matrix(form)[0]
             c = float(form.constant[0, 0])
             if atom.op in ("<", "<=", "=="):
                 found.append((a, -c))
@@ -133,24 +132,18 @@ class _Linearised:
             reset = self.context.reset_map(step.moves, step.source)
             R, r = np.eye(self.n), np.zeros(self.n)
             for name, dim in self.states.items():
-                image = reset(_var(name, dim))
+                image = reset(Var((dim, 1), None, name, VarKind.STATE, dim))
                 if image is None:
                     continue
                 form = affine_form(image)
                 if form is None:
                     raise _Unsupported(f"the reset of {name} is nonlinear")
                 o = self.offsets[name]
-                R[o:o + dim] = self.row(form.coefficients, dim)
+                R[o:o + dim] = self.matrix(form)
                 r[o:o + dim] = form.constant[:, 0]
             M, offset = R @ M, R @ offset + r
         return LinearEdge(_mode_name(edge.source), _mode_name(edge.target), tuple(guard), M,
                           offset)
-
-
-def _var(name: str, dim: int):
-    from hhv.model.expr import Var, VarKind
-
-    return Var((dim, 1), None, name, VarKind.STATE, dim)
 
 
 def _mode_name(mode) -> str:
@@ -185,14 +178,8 @@ def check_always(model: Model, prop: Property) -> Result:
             if chain:
                 raise _Unsupported("the system starts with a chain of instantaneous edges")
             initial.append((_mode_name(mode), _initial_set(linear, raw)))
-        rows = []
-        for atom in atoms:
-            form = atom.affine()
-            a = linear.row(form.coefficients, 1)[0]
-            limit = -float(form.constant[0, 0])
-            if atom.op in (">", ">="):
-                a, limit = -a, -limit
-            rows.append((atom, a, limit))
+        rows = [(atom, linear.matrix(form)[0], limit)
+                for atom in atoms for form, limit, _strict in atom.bounds()]
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
     step = prop.step or prop.horizon / 1000

@@ -303,13 +303,6 @@ class _Rows:
     equalities: list = field(default_factory=list)
     undecided: list[str] = field(default_factory=list)
 
-    def offsets(self) -> dict[str, int]:
-        offsets, total = {}, 0
-        for name, dim in self.variables.items():
-            offsets[name] = total
-            total += dim
-        return offsets
-
     def add(self, atom: Atom, expr_of: Callable[[Expr], Expr]) -> None:
         """Add ``atom`` after mapping its expressions with ``expr_of``."""
         if isinstance(atom, DiscreteCondition):
@@ -320,7 +313,7 @@ class _Rows:
                 self.undecided.append(atom.text)
                 return
             form = difference[0].plus(difference[1].scaled(-np.ones((1, 1))))
-            a, c = self._dense(form), float(form.constant[0, 0])
+            a, c = form.matrix(self.variables)[0], float(form.constant[0, 0])
             if atom.op in ("<", "<="):
                 self.rows.append((a, -c, atom.op == "<"))
             elif atom.op in (">", ">="):
@@ -334,23 +327,15 @@ class _Rows:
             if form is None or not isinstance(bound, (Box, Point)):
                 self.undecided.append(atom.text)
                 return
+            dense = form.matrix(self.variables)
             for k in range(form.rows):
-                a = self._dense(form, k)
+                a = dense[k]
                 c = float(form.constant[k, 0])
                 if isinstance(bound, Point):
                     self.equalities.append((a, bound.c[k] - c))
                 else:
                     self.rows.append((a, bound.high[k] - c, False))
                     self.rows.append((-a, c - bound.low[k], False))
-
-    def _dense(self, form, row: int = 0) -> np.ndarray:
-        offsets = self.offsets()
-        n = sum(self.variables.values())
-        dense = np.zeros(n)
-        for name, coefficient in form.coefficients.items():
-            start = offsets[name]
-            dense[start:start + coefficient.shape[1]] += coefficient[row]
-        return dense
 
     def system(self) -> LinearSystem:
         return LinearSystem.of(sum(self.variables.values()), self.rows, self.equalities)

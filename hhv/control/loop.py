@@ -46,22 +46,12 @@ class Loop:
     def n(self) -> int:
         return self.A.shape[0]
 
-    def offsets(self) -> dict[str, int]:
-        found, start = {}, 0
-        for name, dim in self.states:
-            found[name] = start
-            start += dim
-        return found
-
-    def row(self, form_coefficients: dict[str, np.ndarray], rows: int) -> np.ndarray:
-        """The matrix over the loop's state of an affine form's coefficients."""
-        matrix = np.zeros((rows, self.n))
-        offsets = self.offsets()
-        for name, coefficient in form_coefficients.items():
-            if name not in offsets:
-                raise LoopError(f"'{name}' is not a state of the loop")
-            matrix[:, offsets[name]:offsets[name] + coefficient.shape[1]] += coefficient
-        return matrix
+    def matrix(self, form) -> np.ndarray:
+        """An affine form's coefficients as a matrix over the loop's state."""
+        try:
+            return form.matrix(dict(self.states))
+        except KeyError as missing:
+            raise LoopError(f"{missing} is not a state of the loop") from None
 
 
 def mode_loop(automaton: HybridAutomaton, mode: str, given: dict[str, np.ndarray],

@@ -110,6 +110,19 @@ class LinearConstraint:
         left, right = affine_form(self.lhs), affine_form(self.rhs)
         return left.plus(right.scaled(-np.ones((1, 1))))
 
+    def bounds(self) -> list[tuple[AffineForm, float, bool]]:
+        """The constraint as upper bounds ``f <= b`` (``f < b`` when strict) on affine
+        forms f with no constant: one for <, <=, >, >=, two for ==."""
+        form = self.affine()
+        linear = AffineForm(form.coefficients, np.zeros_like(form.constant))
+        negated = linear.scaled(-np.ones((1, 1)))
+        c = float(form.constant[0, 0])
+        if self.op in ("<", "<="):
+            return [(linear, -c, self.op == "<")]
+        if self.op in (">", ">="):
+            return [(negated, c, self.op == ">")]
+        return [(linear, -c, False), (negated, c, False)]
+
 
 @dataclass(frozen=True, eq=False)
 class SetMembership:

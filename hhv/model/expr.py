@@ -229,6 +229,20 @@ class AffineForm:
         found = self.coefficients.get(name)
         return np.zeros((self.rows, dim)) if found is None else found
 
+    def matrix(self, layout: dict[str, int]) -> np.ndarray:
+        """The coefficients stacked over the variables of ``layout`` (name -> dimension,
+        in order): a (rows, sum of dimensions) matrix. A variable outside ``layout``
+        raises KeyError with its name."""
+        offsets, total = {}, 0
+        for name, dim in layout.items():
+            offsets[name] = total
+            total += dim
+        matrix = np.zeros((self.rows, total))
+        for name, coefficient in self.coefficients.items():
+            start = offsets[name]
+            matrix[:, start:start + coefficient.shape[1]] += coefficient
+        return matrix
+
     def scaled(self, factor: np.ndarray) -> "AffineForm":
         """``factor @ self`` for a constant matrix, or ``factor * self`` for a scalar."""
         if factor.shape == (1, 1):

@@ -255,3 +255,14 @@ def test_bad_loop_properties(tmp_path, text, code, line):
         load(path)
     found = info.value.diagnostics[0]
     assert found.code.value == code and found.span.line == line, found
+
+
+def test_bounded_equality_is_not_proved_nor_refuted_at_rest(tmp_path):
+    """With no disturbance x stays at its equilibrium 0: x == 0 and x <= 0 hold there, but
+    no ellipsoid proves them; neither may be reported violated."""
+    text = (SCALAR % dict(a=1, b=1, h=0, limit=1, gamma=2)).split("property")[0]
+    text += ("property eq on S: bounded P.m P.x == 0;\n"
+             "property le on S: bounded P.m P.x <= 0;\n")
+    found = results(tmp_path, text)
+    for name in ("eq", "le"):
+        assert found[name].verdict is Verdict.UNKNOWN, found[name].message

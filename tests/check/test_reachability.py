@@ -68,3 +68,25 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
     assert found["above_ground"].verdict is Verdict.UNKNOWN
     assert "nonlinear" in found["above_ground"].message
+
+
+def test_an_equality_is_never_proved_from_one_side(tmp_path):
+    """x stays at -1: x == 0 is false, and x <= 0 alone would hold; it must not be proved."""
+    path = tmp_path / "flat.hhv"
+    path.write_text(textwrap.dedent("""\
+        automaton A {
+          state x;
+          mode m { flow { der(x) = 0; } }
+          initial m { x in point(-1); }
+        }
+        automaton B {
+          mode n { }
+          initial n { }
+        }
+        system S = A || B;
+        property zero on S: always A.x == 0 with { horizon = 1 [s]; };
+        property below on S: always A.x <= 0 with { horizon = 1 [s]; };
+        """))
+    found = {r.property: r for r in check_file(path)}
+    assert found["zero"].verdict is not Verdict.PROVED
+    assert found["below"].verdict is Verdict.PROVED
