@@ -25,3 +25,8 @@ def formation():
     from hhv.lang.loader import load
 
     return load(SPECS / "formation.hhv")
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return REPO

@@ -37,8 +37,9 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
         elif result["method"].startswith("untimed product"):
             assert "untimed abstraction" in result["message"]
         elif result["method"].startswith("hybrid reachability"):
-            # the mission's flows hold Omega(Theta): not linear, so not decided yet
-            assert result["verdict"] == "unknown" and "nonlinear" in result["message"]
+            # the mission's Omega(Theta) is enclosed; the yaw angle's range in the vc
+            # modes keeps the enclosure from closing (docs/case-study.md)
+            assert result["verdict"] == "unknown" and "assume-guarantee" in result["message"]
         else:
             assert result["method"].startswith("LMI")
             assert result["certificate"]["solver"] == "clarabel" or \
@@ -58,7 +59,7 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     target = tmp_path / "report.json"
     out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
     assert out.returncode == 3 and out.stdout == ""
-    assert json.loads(target.read_text())["summary"]["unknown"] == 7
+    assert json.loads(target.read_text())["summary"]["unknown"] == 5
 
 
 def test_show_text_lists_the_tuple(specs_dir):

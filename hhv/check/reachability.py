@@ -22,17 +22,20 @@ analysis produces no violation yet (a simulation witness is future work).
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from hhv.check.verdict import Result, Verdict
 from hhv.compose.product import ProductEdge, _Context, compose, composed_flows
 from hhv.model.automaton import LinearConstraint
-from hhv.model.expr import Var, VarKind, affine_form
+from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
+    atom_polynomial
 from hhv.model.property import Property, PropertyKind, conjuncts
 from hhv.model.system import Model
+from hhv.reach.enclosure import FlowEnclosure, NotEnclosable
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
-from hhv.sets import Box, to_zonotope
+from hhv.sets import Box, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
 
@@ -41,9 +44,10 @@ class _Unsupported(Exception):
     """The system is outside what this analysis handles; the message says why."""
 
 
-def _result(model, prop, verdict, start, message, margin=None, certificate=None) -> Result:
+def _result(model, prop, verdict, start, message, margin=None, certificate=None,
+            witness=None) -> Result:
     return Result(str(model.root), prop.system, prop.name, verdict, METHOD,
-                  time.perf_counter() - start, message, margin, None, (), certificate)
+                  time.perf_counter() - start, message, margin, witness, (), certificate)
 
 
 class _Linearised:
@@ -75,28 +79,52 @@ class _Linearised:
         except KeyError as missing:
             raise _Unsupported(f"{missing} is not a state") from None
 
-    def flow(self, mode) -> tuple[np.ndarray, Box]:
+    def flow(self, mode) -> tuple[np.ndarray, Zonotope, FlowEnclosure | None]:
+        """x' = A x + u, u in the zonotope, for the affine part of the mode's flow
+        (a disturbance w in its bound's interval hull enters as E w, keeping its
+        direction); the terms with nonlinear atoms (sines and cosines of states)
+        are returned as a :class:`FlowEnclosure` (None if there are none)."""
         A = np.zeros((self.n, self.n))
-        low, high = np.zeros(self.n), np.zeros(self.n)
+        centre, effects = np.zeros(self.n), {}
+        polynomials = {}
         for name, rhs in composed_flows(self.system, mode).items():
             form = affine_form(rhs)
-            if form is None:
-                raise _Unsupported(f"the flow of {name} in ({', '.join(mode)}) is nonlinear")
             start = self.offsets[name]
+            if form is None:
+                polynomial = atom_polynomial(rhs)
+                if polynomial is None:
+                    raise _Unsupported(f"the flow of {name} in ({', '.join(mode)}) is not a "
+                                       "polynomial in sines and cosines of the states "
+                                       "with affine coefficients")
+                form = polynomial.terms.get((), AffineForm({}, np.zeros((rhs.shape[0], 1))))
+                polynomials[start] = AtomPolynomial(polynomial.shape, {
+                    m: v for m, v in polynomial.terms.items() if m})
             rows = slice(start, start + form.rows)
             for variable, value in form.coefficients.items():
                 if variable in self.offsets:
                     o = self.offsets[variable]
                     A[rows, o:o + value.shape[1]] += value
-                else:  # a disturbance: its effect over the bound's interval hull
-                    dim, bound = self.disturbances[variable]
-                    hull = bound.interval_hull()
-                    effect = Box(hull.low, hull.high).linear_map(value).interval_hull()
-                    low[rows] += effect.low
-                    high[rows] += effect.high
-            low[rows] += form.constant[:, 0]
-            high[rows] += form.constant[:, 0]
-        return A, Box(low, high)
+                else:  # a disturbance: E w over the bound's interval hull
+                    dim, _bound = self.disturbances[variable]
+                    effect = effects.setdefault(variable, np.zeros((self.n, dim)))
+                    effect[rows] += value
+            centre[rows] += form.constant[:, 0]
+        generators = [np.zeros((self.n, 0))]
+        for variable in self.disturbances:   # one generator per disturbance component
+            effect = effects.get(variable)
+            dim, bound = self.disturbances[variable]
+            hull = bound.interval_hull()
+            if effect is None:
+                effect = np.zeros((self.n, dim))
+            centre += effect @ hull.center
+            generators.append(effect @ np.diag(hull.radius))
+        U = Zonotope(centre, np.hstack(generators))
+        if not polynomials:
+            return A, U, None
+        try:
+            return A, U, FlowEnclosure(polynomials, self.states)
+        except NotEnclosable as reason:
+            raise _Unsupported(f"the flow in ({', '.join(mode)}): {reason}") from None
 
     def halfspaces(self, atoms, read) -> list[tuple[np.ndarray, float]]:
         """Half-spaces of the affine atoms, each expression mapped by ``read``."""
@@ -150,6 +178,183 @@ def _mode_name(mode) -> str:
     return "(" + ", ".join(mode) + ")"
 
 
+ROUNDS = 8
+"""Rounds of the assume-guarantee iteration for flows with nonlinear atoms."""
+
+
+@dataclass
+class _Mode:
+    """A product mode as the reachability analysis sees it."""
+
+    name: str
+    A: np.ndarray
+    U: Zonotope
+    invariant: tuple
+    enclosure: FlowEnclosure | None
+
+    def linear(self, ranges: dict | None) -> LinearMode:
+        """The mode's linear flow: exact when it has no atoms; else the enclosure's
+        linear part plus its remainder box over ``ranges`` (None: no remainder,
+        the small-angle model)."""
+        if self.enclosure is None:
+            return LinearMode(self.name, self.A, self.U, self.invariant)
+        n = self.A.shape[0]
+        centre = self.enclosure.centre(ranges)
+        A, c = self.enclosure.linear_part(n, centre)
+        U = Zonotope(self.U.c + c, self.U.G)
+        if ranges is not None:
+            low, high = self.enclosure.remainder(n, centre, ranges)
+            rows = np.flatnonzero(high - low)
+            box = np.zeros((n, rows.size))
+            box[rows, np.arange(rows.size)] = (high - low)[rows] / 2
+            U = Zonotope(U.c + (low + high) / 2, np.hstack([U.G, box]))
+        return LinearMode(self.name, self.A + A, U, self.invariant)
+
+
+def _ranges(flowpipe, mode: _Mode) -> dict | None:
+    """The range of each of the enclosure's forms over the mode's reachable sets."""
+    forms = mode.enclosure.forms()
+    D = np.array([f.a for f in forms])
+    high, _ = flowpipe.bounds(D, mode=mode.name)
+    low, _ = flowpipe.bounds(-D, mode=mode.name)
+    if not np.all(np.isfinite(high)):
+        return None
+    return {f.key: (-lo + f.b, hi + f.b) for f, lo, hi in zip(forms, low, high)}
+
+
+def _widened(assumed: dict | None, found: dict) -> dict:
+    """The hull of both, each interval widened by a tenth of its width (and 1e-9)."""
+    merged = {}
+    for key, (low, high) in found.items():
+        if assumed is not None and key in assumed:
+            low, high = min(low, assumed[key][0]), max(high, assumed[key][1])
+        pad = 0.1 * (high - low) + 1e-9 * (1.0 + max(abs(low), abs(high)))
+        merged[key] = (low - pad, high + pad)
+    return merged
+
+
+def _inside(found: dict, assumed: dict) -> bool:
+    return all(assumed[k][0] < low and high < assumed[k][1] for k, (low, high) in found.items())
+
+
+def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step):
+    """Reachability with the nonlinear atoms enclosed, by assume-guarantee rounds.
+
+    Round 0 uses the small-angle model (no remainder). Each later round assumes
+    ranges for the enclosure's forms in every mode (the last round's, widened)
+    and adds the remainder they imply. When every mode that the round reaches
+    had an assumption and its computed ranges lie strictly inside it, the
+    round's sets contain every behaviour: take the first time t at which some
+    trajectory leaves its assumption; up to t it is a trajectory of the
+    enclosing linear system, so it lies in the computed sets, strictly inside
+    the assumption, and by continuity (and because jumps land in computed sets)
+    it stays inside a little beyond t: there is no such t. Returns (flowpipe,
+    rounds, "", probe) or (None, rounds, why, probe) when the rounds did not close;
+    ``probe`` is round 0's flowpipe (the small-angle model), which only guides the
+    search for a simulated witness.
+    """
+    assumed: dict[str, dict] = {}
+    growth = []
+    probe = None
+    for round_ in range(ROUNDS):
+        linear = [m.linear(assumed.get(m.name) if round_ else None) for m in modes]
+        flowpipe = reach_hybrid(linear, edges, initial, horizon, step, max_jumps=MAX_JUMPS)
+        probe = probe or flowpipe
+        reached = flowpipe.modes_reached()
+        found = {m.name: _ranges(flowpipe, m) for m in modes
+                 if m.enclosure is not None and m.name in reached}
+        if any(r is None for r in found.values()):
+            return None, round_ + 1, "a range is unbounded", probe
+        if round_ and all(name in assumed and _inside(r, assumed[name])
+                          for name, r in found.items()):
+            return flowpipe, round_ + 1, "", probe
+        if round_:
+            growth.append(max(_growth(r, assumed.get(name)) for name, r in found.items()))
+            if len(growth) >= 2 and growth[-1] > 2 and growth[-2] > 2:
+                break                       # the ranges more than double every round
+        assumed = {name: _widened(assumed.get(name), r) for name, r in found.items()}
+    widest = max(((m, *m.enclosure.widest_argument(found[m.name])) for m in modes
+                  if m.name in found), key=lambda t: t[2][1] - t[2][0])
+    mode, label, (low, high) = widest
+    return None, round_ + 1, (f"the ranges it assumes keep growing; the widest argument of "
+                              f"a sine or cosine is {label} in [{low:.3g}, {high:.3g}] in "
+                              f"{mode.name}"), probe
+
+
+def _growth(found: dict, assumed: dict | None) -> float:
+    """How many times wider the widest found range is than its assumption."""
+    if assumed is None:
+        return float("inf")
+    return max(((high - low) / max(assumed[k][1] - assumed[k][0], 1e-300)
+                for k, (low, high) in found.items() if k in assumed), default=float("inf"))
+
+
+MAX_JUMPS = 30
+
+_CACHE: dict = {}
+"""One reachability run per (model, system, horizon, step): the properties of a
+system read their bounds from it."""
+
+
+def _always_rows(model: Model, linear: "_Linearised") -> set[bytes]:
+    """The rows of every `always` property of the system, for :func:`_reach`."""
+    keys = set()
+    for prop in model.properties:
+        if prop.kind is not PropertyKind.ALWAYS or prop.system != linear.system.name:
+            continue
+        for atom in conjuncts(prop.predicate):
+            if not isinstance(atom, LinearConstraint):
+                continue
+            for form, limit, _strict in atom.bounds():
+                try:
+                    keys.add(_row_key(linear.matrix(form)[0], limit))
+                except _Unsupported:
+                    continue
+    return keys
+
+
+def _reach(model: Model, linear: "_Linearised", horizon: float, step: float):
+    """(flowpipe, rounds, why) of the system's product, computed once per model,
+    system, horizon and step. The rows of the system's `always` properties are not
+    used to cut the sets where they are also rows of an invariant (the paper's
+    Inv_R is both): with them, a property would hold only because the semantics
+    blocks the behaviours that break it. Without them the sets over-approximate
+    the semantics, so a proof stays sound."""
+    key = (id(model), linear.system.name, horizon, step)
+    cached = _CACHE.get(key)
+    if cached is not None and cached[0] is model:
+        return cached[1]
+    product = compose(linear.system, explain=False)
+    requirements = _always_rows(model, linear)
+    modes = []
+    for mode in product.modes:
+        A, U, enclosure = linear.flow(mode)
+        invariant = []
+        for i, a in enumerate(linear.system.components):
+            invariant += linear.halfspaces(
+                a.modes[mode[i]].invariant.atoms,
+                lambda e, i=i, m=mode: linear.context.qualified(i, e, m))
+        invariant = [(a, b) for a, b in invariant if _row_key(a, b) not in requirements]
+        modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure))
+    edges = [linear.edge(e) for e in product.edges]
+    initial = []
+    for mode in product.initial:
+        raw, chain = product.initial_chains[mode]
+        if chain:
+            raise _Unsupported("the system starts with a chain of instantaneous edges")
+        initial.append((_mode_name(mode), _initial_set(linear, raw)))
+    if any(m.enclosure is not None for m in modes):
+        outcome = _enclosed_reach(modes, edges, initial, horizon, step)
+    else:
+        flowpipe = reach_hybrid([m.linear(None) for m in modes], edges, initial, horizon,
+                                step, max_jumps=MAX_JUMPS)
+        outcome = (flowpipe, 0, "", flowpipe)
+    outcome = outcome + ({m.name: m for m in modes}, dict(initial))
+    _CACHE.clear()                    # keep one run: the sets can be large
+    _CACHE[key] = (model, outcome)
+    return outcome
+
+
 def check_always(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     atoms = conjuncts(prop.predicate)
@@ -161,51 +366,222 @@ def check_always(model: Model, prop: Property) -> Result:
                        "(with { horizon = ...; }): the reachability analysis is bounded")
     try:
         linear = _Linearised(model, prop)
-        product = compose(linear.system, explain=False)
-        modes, edges = [], []
-        for mode in product.modes:
-            A, U = linear.flow(mode)
-            invariant = []
-            for i, a in enumerate(linear.system.components):
-                invariant += linear.halfspaces(
-                    a.modes[mode[i]].invariant.atoms,
-                    lambda e, i=i, m=mode: linear.context.qualified(i, e, m))
-            modes.append(LinearMode(_mode_name(mode), A, U, tuple(invariant)))
-        edges = [linear.edge(e) for e in product.edges]
-        initial = []
-        for mode in product.initial:
-            raw, chain = product.initial_chains[mode]
-            if chain:
-                raise _Unsupported("the system starts with a chain of instantaneous edges")
-            initial.append((_mode_name(mode), _initial_set(linear, raw)))
         rows = [(atom, linear.matrix(form)[0], limit)
                 for atom in atoms for form, limit, _strict in atom.bounds()]
+        step = prop.step or prop.horizon / 1000
+        outcome = _reach(model, linear, prop.horizon, step)
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
-    step = prop.step or prop.horizon / 1000
-    flowpipe = reach_hybrid(modes, edges, initial, prop.horizon, step)
+    flowpipe, rounds, why, probe, by_name, starts = outcome
+    enclosed = rounds > 0
+    if flowpipe is None or not _all_within(flowpipe, rows, prop.horizon):
+        witness = _witness(probe, by_name, starts, linear, rows, prop.horizon)
+        if witness is not None:
+            return _result(model, prop, Verdict.VIOLATED, start,
+                           f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
+                           f"{witness['mode']} (value {witness['value']:.4g}, limit "
+                           f"{witness['limit']:.4g}): a simulation of the model's own "
+                           "(nonlinear) flows under the witness disturbance replays it",
+                           witness["limit"] - witness["value"], witness=witness)
+    if flowpipe is None:
+        return _result(model, prop, Verdict.UNKNOWN, start,
+                       f"the enclosure of the nonlinear terms did not close in {rounds} "
+                       f"assume-guarantee rounds: {why}. Smaller angle ranges (a smaller "
+                       "disturbance bound, or a heading hold) would help; no simulated "
+                       "witness of a violation was found")
+    D = np.array([a for _atom, a, _limit in rows])
+    bounds, where = flowpipe.bounds(D, 0.0, prop.horizon)
     report, worst = [], None
-    for atom, a, limit in rows:
-        bound = flowpipe.bound(a, 0.0, prop.horizon)
-        margin = limit - bound
-        report.append({"constraint": atom.text, "bound": bound, "limit": limit,
-                       "margin": margin})
-        if worst is None or margin < worst[1]:
-            worst = (atom.text, margin)
+    for (atom, _a, limit), bound, at in zip(rows, bounds, where):
+        margin = limit - float(bound)
+        entry = {"constraint": atom.text, "bound": float(bound), "limit": limit,
+                 "margin": margin}
+        if at is not None:
+            piece, k = at
+            entry["mode"] = piece.mode
+            entry["time_s"] = list(piece.window(k))
+            entry["time_in_mode_s"] = [k * piece.delta, (k + 1) * piece.delta]
+        report.append(entry)
+        if worst is None or margin < worst[1]["margin"]:
+            worst = (atom.text, entry)
+    contacts = [{"mode": p.mode, "time_s": list(p.window(p.contact))}
+                for p in flowpipe.pieces if p.contact is not None]
     certificate = {"pieces": len(flowpipe.pieces), "step_s": step,
                    "modes_reached": sorted(flowpipe.modes_reached()),
-                   "constraints": report, "complete": flowpipe.complete}
+                   "constraints": report, "complete": flowpipe.complete,
+                   "invariant_contacts": contacts}
+    if enclosed:
+        certificate["enclosure_rounds"] = rounds
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
+    text, entry = worst
+    place = (f" in {entry['mode']}, {entry['time_in_mode_s'][0]:.4g}-"
+             f"{entry['time_in_mode_s'][1]:.4g} s after entering it"
+             if "mode" in entry else "")
     if all(e["margin"] > 1e-9 * max(1.0, abs(e["limit"])) for e in report):
+        how = (f" (nonlinear terms enclosed, {rounds} assume-guarantee rounds)"
+               if enclosed else "")
         return _result(model, prop, Verdict.PROVED, start, f"every reachable set up to "
-                       f"{prop.horizon:g} s satisfies it; the smallest margin is "
-                       f"{worst[1]:.4g} ({worst[0]})", worst[1], certificate)
-    return _result(model, prop, Verdict.UNKNOWN, start, f"{worst[0]}: the reachable sets "
-                   f"reach {worst[1] * -1:+.4g} beyond the limit; a smaller step may help, "
-                   "and a violation needs a simulated witness (not built yet)", None,
+                       f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
+                       f"{entry['margin']:.4g} ({text}){place}", entry["margin"], certificate)
+    return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
+                   f"reach {-entry['margin']:+.4g} beyond the limit{place}; a smaller step "
+                   "may help; no simulated witness of a violation was found", None,
                    certificate)
+
+
+def _all_within(flowpipe, rows, horizon) -> bool:
+    D = np.array([a for _atom, a, _limit in rows])
+    bounds, _ = flowpipe.bounds(D, 0.0, horizon)
+    return all(b < limit for b, (_atom, _a, limit) in zip(bounds, rows))
+
+
+WITNESS_TOL = 1e-6
+"""A simulated value must pass the limit by this much (relative to max(1, |limit|))."""
+
+
+def _witness(probe, by_name: dict, starts: dict, linear: "_Linearised", rows,
+             horizon: float):
+    """A simulated run that breaks a row of the property, or None.
+
+    Guided by ``probe`` (a flowpipe): for the row whose bound passes its limit
+    the most, the visit where it does is traced back through the jumps that
+    started it (each at its earliest time); the disturbance is bang-bang on
+    that visit, w = centre + radius sign(l' e^{A (T - s)} E) for the mode's
+    linear part (A, E) and the row's direction l, towards the time T of the
+    worst set, and at its centre before. The run is then simulated with the
+    model's exact flows (solve_ivp, DOP853, rtol 1e-10), its jumps checked
+    against their guards and every mode's invariant (requirement rows aside)
+    checked along the way. Only a simulated value past the limit counts.
+    """
+    if probe is None:
+        return None
+    D = np.array([a for _atom, a, _limit in rows])
+    bounds, where = probe.bounds(D, 0.0, horizon)
+    excess = [(b - limit, i) for i, (b, (_atom, _a, limit)) in enumerate(zip(bounds, rows))
+              if b >= limit and where[i] is not None]
+    for _excess, i in sorted(excess, reverse=True)[:1]:
+        found = _simulate(by_name, starts, linear, rows[i], where[i], horizon)
+        if found is not None:
+            return found
+    return None
+
+
+def _simulate(by_name, starts, linear, row, at, horizon):
+    from scipy.integrate import solve_ivp
+
+    atom, a, limit = row
+    piece, k = at
+    chain = [piece]
+    while chain[0].origin is not None:
+        chain.insert(0, chain[0].origin[0])
+    entries = [0.0]
+    for later in chain[1:]:
+        entries.append(entries[-1] + later.origin[2])
+    last = by_name[piece.mode].linear(None)
+    dt = piece.delta if piece.delta > 0 else 0.01
+    x = np.asarray(starts[chain[0].mode].center, dtype=float).copy()
+    initial_state = x.copy()
+    tol = WITNESS_TOL * max(1.0, abs(limit))
+    segments, crossing, best = [], None, -np.inf
+    for j, visit in enumerate(chain):
+        mode = by_name[visit.mode]
+        t0 = entries[j]
+        q = mode.U.G.shape[1]
+        if j + 1 < len(chain):
+            pieces = [(t0, entries[j + 1], np.zeros(q))]
+        else:   # bang-bang towards the best target time, cell by cell, merged where equal
+            span = min(entries[j] + (len(piece.sets) + 1) * max(piece.delta, dt), horizon) - t0
+            target, signs = _bang_bang(last, a, x, span, dt)
+            target += t0
+            pieces = []
+            for c in range(signs.shape[0]):
+                s0, s1 = t0 + c * dt, t0 + (c + 1) * dt
+                if pieces and np.array_equal(pieces[-1][2], signs[c]):
+                    pieces[-1] = (pieces[-1][0], s1, signs[c])
+                else:
+                    pieces.append((s0, s1, signs[c]))
+        for s0, s1, xi in pieces:
+            if not segments or np.any(segments[-1][1] != xi):
+                segments.append((s0, xi))
+
+            def rhs(_t, y, mode=mode, xi=xi):
+                value = mode.A @ y + mode.U.c + mode.U.G @ xi
+                if mode.enclosure is not None:
+                    value = value + mode.enclosure.value(y)
+                return value
+
+            if s1 <= s0:
+                continue
+            sol = solve_ivp(rhs, (s0, s1), x, method="DOP853", rtol=1e-10, atol=1e-12)
+            if not sol.success:
+                return None
+            if mode.invariant:
+                H = np.array([h for h, _b in mode.invariant])
+                b = np.array([b for _h, b in mode.invariant])
+                if np.any(H @ sol.y > (b + 1e-9 * np.maximum(1.0, np.abs(b)))[:, None]):
+                    return None            # not a run of the model: an invariant fails
+            values = a @ sol.y
+            best = max(best, float(values.max()))
+            over = np.flatnonzero(values >= limit + tol)
+            if crossing is None and over.size:
+                crossing = (float(sol.t[over[0]]), float(values[over[0]]), visit.mode)
+            x = sol.y[:, -1]
+        if j + 1 < len(chain):
+            edge = chain[j + 1].origin[1]
+            if any(h @ x > b + 1e-9 * max(1.0, abs(b)) for h, b in edge.guard):
+                return None                # the jump's guard does not hold
+            x = edge.M @ x + edge.c
+    if crossing is None:
+        return None
+    time_s, value, mode_name = crossing
+    return {"kind": "simulated run", "constraint": atom.text, "mode": mode_name,
+            "time_s": time_s, "value": value, "limit": limit, "largest_value": best,
+            "run": [{"mode": v.mode, "from_s": t} for v, t in zip(chain, entries)],
+            "initial_state": initial_state.tolist(),
+            "state_layout": [[name, dim] for name, dim in linear.states.items()],
+            "disturbance": [{"from_s": float(t), "xi": xi.tolist()} for t, xi in segments],
+            "disturbance_layout": [[name, dim] for name, (dim, _b) in
+                                   linear.disturbances.items()],
+            "note": "w = centre + radius * xi over each disturbance's bound, held from "
+                    "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
+
+
+def _bang_bang(mode: LinearMode, a: np.ndarray, x: np.ndarray, span: float, dt: float):
+    """(T, signs): for x' = A x + c + G xi from x, the time T in (0, span] (on the dt
+    grid) where a.x(T) can be largest with |xi| <= 1, and the bang-bang xi per cell
+    of dt that attains it (cells after T hold xi = 0)."""
+    from scipy.linalg import expm
+
+    A, c, G = mode.A, mode.U.c, mode.U.G
+    n, q = A.shape[0], G.shape[1]
+    cells = max(1, int(np.ceil(span / dt - 1e-9)))
+    aug = np.zeros((n + 1 + q, n + 1 + q))
+    aug[:n, :n], aug[:n, n], aug[:n, n + 1:] = A * dt, c * dt, G * dt
+    step = expm(aug)
+    Phi, drift, Gamma = step[:n, :n], step[:n, n], step[:n, n + 1:]
+    free, gains, row = [], [], a.copy()
+    y = x.copy()
+    for _ in range(cells):            # a.x_free(K dt) and |a Phi^k Gamma| summed
+        y = Phi @ y + drift
+        free.append(float(a @ y))
+        gains.append(float(np.abs(row @ Gamma).sum()))
+        row = row @ Phi
+    values = np.array(free) + np.cumsum(gains)
+    K = int(np.argmax(values)) + 1
+    signs = np.zeros((cells, q))
+    row = a.copy()
+    for cell in range(K - 1, -1, -1):  # the cell K-1-k sees a Phi^k Gamma
+        signs[cell] = np.where(row @ Gamma >= 0, 1.0, -1.0)
+        row = row @ Phi
+    return K * dt, signs
+
+
+def _row_key(a: np.ndarray, b: float) -> bytes:
+    """a.x <= b up to a positive factor."""
+    s = float(np.max(np.abs(a))) or 1.0
+    return np.round(np.append(a / s, b / s), 12).tobytes()
 
 
 def _initial_set(linear: _Linearised, mode) -> Box:

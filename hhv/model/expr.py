@@ -251,6 +251,13 @@ class AffineForm:
         return AffineForm({k: factor @ v for k, v in self.coefficients.items()},
                           factor @ self.constant)
 
+    def value(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        """The form at the given variable values (a column)."""
+        total = self.constant.astype(float)
+        for name, coefficient in self.coefficients.items():
+            total = total + coefficient @ np.asarray(values[name], dtype=float).reshape(-1, 1)
+        return total
+
     def plus(self, other: "AffineForm") -> "AffineForm":
         merged = dict(self.coefficients)
         for name, value in other.coefficients.items():
@@ -350,3 +357,203 @@ def render(expr: Expr) -> str:
     if isinstance(expr, Apply):
         return f"{expr.function}({render(expr.operand)})"
     return repr(expr)
+
+
+@dataclass(frozen=True, eq=False)
+class Atom:
+    """A nonlinear atom ``function(argument)`` of an affine scalar argument, e.g.
+    cos(x_in.theta). Two atoms are equal when the function and the argument's
+    coefficients are."""
+
+    function: str
+    argument: AffineForm
+
+    @property
+    def key(self) -> tuple:
+        found = self.__dict__.get("_key")
+        if found is None:
+            found = (self.function, float(self.argument.constant[0, 0]),
+                     tuple(sorted((n, c.tobytes())
+                                  for n, c in self.argument.coefficients.items())))
+            object.__setattr__(self, "_key", found)
+        return found
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Atom) and self.key == other.key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __lt__(self, other: "Atom") -> bool:
+        return self.key < other.key
+
+
+Monomial = tuple  # a sorted tuple of Atoms; () is the constant monomial 1
+
+
+@dataclass(frozen=True, eq=False)
+class AtomPolynomial:
+    """``sum over monomials m of  m(atoms) * coefficient[m]``.
+
+    A column expression's coefficients are :class:`AffineForm` s (affine in the
+    variables); any other shape's are constant matrices. This is the form of
+    the paper's flows x_out' = Omega'(Theta) C x_in: products of sines and
+    cosines of the angles, each times a linear function of the states.
+    """
+
+    shape: tuple[int, int]
+    terms: dict
+
+    def is_constant(self) -> bool:
+        return all(isinstance(v, np.ndarray) or not v.coefficients for v in self.terms.values())
+
+    def atoms(self) -> set[Atom]:
+        return {a for monomial in self.terms for a in monomial}
+
+    def value(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        """The polynomial at the given variable values (for tests and simulation)."""
+        total = np.zeros(self.shape)
+        for monomial, coefficient in self.terms.items():
+            factor = 1.0
+            for atom in monomial:
+                factor *= float(ELEMENTWISE[atom.function](atom.argument.value(values))[0, 0])
+            part = coefficient if isinstance(coefficient, np.ndarray) else coefficient.value(values)
+            total = total + factor * part
+        return total
+
+
+def atom_polynomial(expr: Expr) -> AtomPolynomial | None:
+    """``expr`` as a polynomial in its nonlinear atoms with affine coefficients, or
+    None when it is not of that form (a product of two variable factors, an
+    atom of a nonlinear argument, a division by a variable)."""
+    return _poly(expr)
+
+
+def _as_matrix(value, shape) -> np.ndarray:
+    """A constant coefficient as a matrix of ``shape``."""
+    return value if isinstance(value, np.ndarray) else value.constant.reshape(shape)
+
+
+def _normal(shape, terms: dict) -> AtomPolynomial:
+    """Column polynomials keep AffineForm coefficients, the others matrices."""
+    fixed = {}
+    for monomial, value in terms.items():
+        if shape[1] == 1 and isinstance(value, np.ndarray):
+            value = AffineForm({}, value.reshape(shape).copy())
+        fixed[monomial] = value
+    return AtomPolynomial(shape, fixed)
+
+
+def _add_values(a, b):
+    if isinstance(a, np.ndarray):
+        return a + b
+    return a.plus(b)
+
+
+def _product(a, b):
+    """The coefficient of the product of two terms, or None if it is not affine
+    (both factors depend on the variables, or the shapes need a variable matrix)."""
+    a_var = not isinstance(a, np.ndarray) and bool(a.coefficients)
+    b_var = not isinstance(b, np.ndarray) and bool(b.coefficients)
+    ma = a if isinstance(a, np.ndarray) else a.constant
+    mb = b if isinstance(b, np.ndarray) else b.constant
+    if a_var and b_var:
+        return None
+    if not a_var and not b_var:
+        return ma * mb if ma.shape == (1, 1) or mb.shape == (1, 1) else ma @ mb
+    if b_var:
+        return b.scaled(ma)          # constant @ affine column, or a scalar times it
+    if mb.shape == (1, 1) or (a.rows == 1 and mb.shape[1] == 1):
+        return a.scaled(mb)          # affine times a scalar, or a scalar affine times a column
+    return None
+
+
+def _poly(expr: Expr) -> AtomPolynomial | None:
+    shape = expr.shape
+    if isinstance(expr, (Const, Var)):
+        if isinstance(expr, Const):
+            return _normal(shape, {(): expr.value.copy()})
+        if shape[1] != 1:
+            return None
+        return _normal(shape, {(): _affine(expr)})
+    if isinstance(expr, Add):
+        parts = [_poly(t) for t in expr.terms]
+        if any(p is None for p in parts):
+            return None
+        terms: dict = {}
+        for part in parts:
+            for monomial, value in part.terms.items():
+                terms[monomial] = (_add_values(terms[monomial], value)
+                                   if monomial in terms else value)
+        return _normal(shape, terms)
+    if isinstance(expr, Neg):
+        inner = _poly(expr.operand)
+        if inner is None:
+            return None
+        return _normal(shape, {m: (-v if isinstance(v, np.ndarray) else v.scaled(-np.ones((1, 1))))
+                               for m, v in inner.terms.items()})
+    if isinstance(expr, Mul):
+        left, right = _poly(expr.left), _poly(expr.right)
+        if left is None or right is None:
+            return None
+        terms = {}
+        for ml, vl in left.terms.items():
+            for mr, vr in right.terms.items():
+                value = _product(vl, vr)
+                if value is None:
+                    return None
+                monomial = tuple(sorted(ml + mr))
+                terms[monomial] = (_add_values(terms[monomial], value)
+                                   if monomial in terms else value)
+        return _normal(shape, terms)
+    if isinstance(expr, Div):
+        if not isinstance(expr.denominator, Const):
+            return None
+        inner = _poly(expr.numerator)
+        if inner is None:
+            return None
+        factor = 1.0 / expr.denominator.value
+        return _normal(shape, {m: (v * factor if isinstance(v, np.ndarray) else v.scaled(factor))
+                               for m, v in inner.terms.items()})
+    if isinstance(expr, Transpose):
+        inner = _poly(expr.operand)
+        if inner is None:
+            return None
+        if inner.is_constant():
+            return _normal(shape, {m: _as_matrix(v, expr.operand.shape).T
+                                   for m, v in inner.terms.items()})
+        return inner if shape == (1, 1) else None
+    if isinstance(expr, Block):
+        blocks = [[_poly(b) for b in row] for row in expr.rows]
+        if any(b is None for row in blocks for b in row):
+            return None
+        monomials = {m for row in blocks for b in row for m in b.terms}
+        if shape[1] == 1:
+            parts = [row[0] for row in blocks]
+            terms = {}
+            for m in monomials:
+                forms = [p.terms.get(m, AffineForm({}, np.zeros((p.shape[0], 1))))
+                         for p in parts]
+                names = {n for f in forms for n in f.coefficients}
+                dims = {n: c.shape[1] for f in forms for n, c in f.coefficients.items()}
+                terms[m] = AffineForm(
+                    {n: np.vstack([f.coefficient(n, dims[n]) for f in forms]) for n in names},
+                    np.vstack([f.constant for f in forms]))
+            return _normal(shape, terms)
+        if not all(b.is_constant() for row in blocks for b in row):
+            return None
+        terms = {}
+        for m in monomials:
+            terms[m] = np.block([[_as_matrix(b.terms[m], b.shape) if m in b.terms
+                                  else np.zeros(b.shape) for b in row] for row in blocks])
+        return _normal(shape, terms)
+    if isinstance(expr, Apply):
+        inner = _poly(expr.operand)
+        if inner is None or set(inner.terms) - {()}:
+            return None
+        argument = inner.terms.get((), AffineForm({}, np.zeros((1, 1))))
+        if not argument.coefficients:
+            value = ELEMENTWISE[expr.function](argument.constant)
+            return _normal(shape, {(): value})
+        return _normal(shape, {(Atom(expr.function, argument),): np.ones((1, 1))})
+    return None

@@ -13,11 +13,25 @@ each initial (mode, set), :func:`reach_hybrid` computes the zonotope flowpipe of
   intersects the guards, hhv intersects the guards with every set that still
   meets the invariant, and stops at the first set that meets it no more; both
   are sound;
-* for each edge, intersects each set with the guard; the sets that meet it are
-  joined into their interval hull, mapped by the reset, and start a flowpipe in
-  the target mode whose start time is uncertain: [first, last + delta] of the
-  sets that met the guard. A flowpipe that starts in [a, b] has its k-th set
+* takes **clock rows** exactly. A half-space a.x <= b is a clock row of a visit
+  when a'A = 0 and a.x is the same for every start state and every input: then
+  a.x(t) = g0 + rate t for every trajectory, as for the supervisor's clock ts or
+  a reference that moves at a fixed rate. A clock row of the invariant fixes the
+  time the mode must be left; the flowpipe is computed up to exactly that time
+  (its step shortened to land on it). When the clock rows of a guard hold at
+  one instant only, the jump is taken from the *time-point* set at that
+  instant, and the target's start time is known to the same precision as the
+  source's;
+* for the other edges, intersects each set with the guard; the sets that meet it
+  are joined into their interval hull, mapped by the reset, and start a flowpipe
+  in the target mode whose start time is uncertain: [first, last + delta] of
+  the sets that met the guard. A flowpipe that starts in [a, b] has its k-th set
   over [a + k delta, b + (k + 1) delta].
+
+Pending starts in the same mode are joined (interval hull, union of start
+windows) before the mode is computed, and modes are taken in the topological
+order of the mode graph's strongly connected components, so that a mode that
+every other mode can jump to (an emergency mode) is computed once.
 
 Jumps are bounded by ``max_jumps``; when the bound stops the search before the
 horizon the result says so (``complete`` is False) and it is not a proof.
@@ -28,10 +42,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import networkx as nx
 import numpy as np
 
 from hhv.reach.linear import reach_zonotope
-from hhv.sets import ConvexSet, Zonotope, to_zonotope
+from hhv.sets import Box, ConvexSet, Zonotope, to_zonotope
+
+_TIME_TOL = 1e-9   # s, relative to max(1, t): instants closer than this are one
+START_ORDER = 10.0  # generators per dimension of a visit's start set (Girard reduction)
 
 
 @dataclass(frozen=True)
@@ -57,7 +75,10 @@ class LinearEdge:
 
 @dataclass
 class Piece:
-    """The flowpipe of one visit to a mode, started at a time in [start_low, start_high]."""
+    """The flowpipe of one visit to a mode, started at a time in [start_low, start_high].
+
+    A visit that must end at once (its invariant's clock is at its limit) has
+    ``delta`` 0 and its start set as its only set."""
 
     mode: str
     sets: list[Zonotope]
@@ -65,6 +86,9 @@ class Piece:
     start_low: float
     start_high: float
     jumps: int
+    contact: int | None = None   # the first set that the invariant had to cut
+    origin: tuple | None = None  # (piece, edge, offset): the jump that started this visit,
+    #                              taken ``offset`` s after that piece's start (its earliest)
 
     def window(self, k: int) -> tuple[float, float]:
         return self.start_low + k * self.delta, self.start_high + (k + 1) * self.delta
@@ -81,24 +105,46 @@ class HybridFlowpipe:
     def bound(self, direction, t0: float = 0.0, t1: float = math.inf,
               mode: str | None = None) -> float:
         """sup of d.x(t) over t in [t0, t1] (in ``mode`` if given); -inf if none reached."""
-        d = np.asarray(direction, dtype=float)
-        best = -math.inf
+        return float(self.bounds(np.atleast_2d(direction), t0, t1, mode)[0][0])
+
+    def bounds(self, directions: np.ndarray, t0: float = 0.0, t1: float = math.inf,
+               mode: str | None = None) -> tuple[np.ndarray, list]:
+        """For each row d of ``directions``: sup of d.x(t) over [t0, t1] (-inf if no
+        set is there) and where it is attained, as (piece, k) or None."""
+        D = np.asarray(directions, dtype=float)
+        best = np.full(D.shape[0], -math.inf)
+        where: list = [None] * D.shape[0]
         for piece in self.pieces:
             if mode is not None and piece.mode != mode:
                 continue
             for k, region in enumerate(piece.sets):
                 low, high = piece.window(k)
-                if high >= t0 and low <= t1:
-                    best = max(best, region.support_function(d))
-        return best
+                if high < t0 or low > t1:
+                    continue
+                values = D @ region.c + np.abs(D @ region.G).sum(axis=1)
+                better = values > best
+                if better.any():
+                    best = np.where(better, values, best)
+                    for i in np.flatnonzero(better):
+                        where[i] = (piece, k)
+        return best, where
 
     def modes_reached(self) -> set[str]:
         return {p.mode for p in self.pieces if p.sets}
 
 
 def _cut(region: Zonotope, halfspaces) -> Zonotope | None:
-    for a, b in halfspaces:
-        region = region.intersect_halfspace(a, b)
+    """The zonotope cut by each half-space that it crosses (None if one excludes it)."""
+    if not halfspaces:
+        return region
+    H = np.array([a for a, _b in halfspaces], dtype=float)
+    b = np.array([b for _a, b in halfspaces], dtype=float)
+    spread = np.abs(H @ region.G).sum(axis=1)
+    centre = H @ region.c
+    if np.any(centre - spread > b):
+        return None
+    for i in np.flatnonzero(centre + spread > b):
+        region = region.intersect_halfspace(H[i], b[i])
         if region is None:
             return None
     return region
@@ -106,8 +152,52 @@ def _cut(region: Zonotope, halfspaces) -> Zonotope | None:
 
 def _outside(region: Zonotope, halfspaces) -> bool:
     """Whether the whole set violates some half-space (min of a.x above b)."""
-    return any(-region.support_function(-np.asarray(a, dtype=float)) > b
-               for a, b in halfspaces)
+    if not halfspaces:
+        return False
+    H = np.array([a for a, _b in halfspaces], dtype=float)
+    b = np.array([b for _a, b in halfspaces], dtype=float)
+    return bool(np.any(H @ region.c - np.abs(H @ region.G).sum(axis=1) > b))
+
+
+def _clock(a, A: np.ndarray, start: Zonotope, U: Zonotope) -> tuple[float, float] | None:
+    """(g0, rate) when a.x(t) = g0 + rate t for every trajectory of the visit, else None."""
+    a = np.asarray(a, dtype=float)
+    scale = float(np.abs(a).sum())
+    if scale == 0 or np.abs(a @ A).max(initial=0.0) > 0:
+        return None
+    if np.abs(a @ start.G).max(initial=0.0) > 0 or np.abs(a @ U.G).max(initial=0.0) > 0:
+        return None
+    return float(a @ start.c), float(a @ U.c)
+
+
+def _times(g0: float, rate: float, b: float) -> tuple[float, float]:
+    """The time interval [t_on, t_off] (t >= 0) where g0 + rate t <= b."""
+    slack = _TIME_TOL * max(1.0, abs(b))
+    if rate == 0:
+        return (0.0, math.inf) if g0 <= b + slack else (math.inf, -math.inf)
+    crossing = (b - g0) / rate
+    if rate > 0:
+        return (0.0, crossing) if crossing >= -_TIME_TOL else (math.inf, -math.inf)
+    return max(0.0, crossing), math.inf
+
+
+def _hull(regions: list[ConvexSet]) -> Box:
+    hull = regions[0].interval_hull()
+    low, high = hull.low, hull.high
+    for region in regions[1:]:
+        other = region.interval_hull()
+        low, high = np.minimum(low, other.low), np.maximum(high, other.high)
+    return Box(low, high)
+
+
+def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
+    """A topological rank of each mode's strongly connected component."""
+    graph = nx.DiGraph()
+    graph.add_nodes_from(m.name for m in modes)
+    graph.add_edges_from((e.source, e.target) for e in edges)
+    condensed = nx.condensation(graph)
+    rank = {c: i for i, c in enumerate(nx.topological_sort(condensed))}
+    return {name: rank[condensed.graph["mapping"][name]] for name in graph}
 
 
 def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
@@ -115,45 +205,109 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
                  max_jumps: int = 20, order: float = 10.0) -> HybridFlowpipe:
     """The reachable sets over [0, horizon] (module docstring)."""
     by_name = {m.name: m for m in modes}
+    rank = _order(modes, edges)
     result = HybridFlowpipe()
-    queue = [(name, to_zonotope(region) or region, 0.0, 0.0, 0) for name, region in initial]
-    while queue:
-        name, start, low, high, jumps = queue.pop(0)
-        mode = by_name[name]
-        start = _cut(start, mode.invariant)
-        if start is None:
+    pending: list[tuple] = [
+        (name, to_zonotope(region) or region, 0.0, 0.0, 0, None) for name, region in initial]
+    while pending:
+        name = min(pending, key=lambda p: (rank[p[0]], p[2]))[0]
+        joined = [p for p in pending if p[0] == name]
+        pending = [p for p in pending if p[0] != name]
+        start = (joined[0][1] if len(joined) == 1
+                 else to_zonotope(_hull([p[1] for p in joined])))
+        low, high = min(p[2] for p in joined), max(p[3] for p in joined)
+        jumps = max(p[4] for p in joined)
+        piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
+                                          delta, order, [e for e in edges if e.source == name],
+                                          max_jumps)
+        if piece is None:
             continue
-        steps = max(1, int(math.ceil((horizon - low) / delta)))
-        flowpipe = reach_zonotope(mode.A, start, mode.U, delta, steps, order=order)
+        piece.origin = min(joined, key=lambda p: p[2])[5]
+        result.pieces.append(piece)
+        if reason:
+            result.complete, result.reason = False, reason
+        pending.extend(jumps_out)
+    return result
+
+
+def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: int,
+           horizon: float, delta: float, order: float, edges: list[LinearEdge],
+           max_jumps: int):
+    """One visit: its piece, the starts it gives in other modes, and a reason if the
+    jump bound cut it short."""
+    U = to_zonotope(mode.U)
+    clocks, others = [], []
+    for a, b in mode.invariant:
+        clock = _clock(a, mode.A, start, U)
+        (clocks if clock is not None else others).append((a, b, clock))
+    duration = horizon - low
+    for _a, b, (g0, rate) in clocks:
+        t_on, t_off = _times(g0, rate, b)
+        if t_on > _TIME_TOL * max(1.0, horizon):
+            return None, [], ""       # the invariant does not hold at the start
+        duration = min(duration, t_off)
+    start = _cut(start, [(a, b) for a, b, _ in others])
+    if start is None:
+        return None, [], ""
+    start = start.reduce(START_ORDER)
+    frozen = not np.any(mode.A) and not np.any(U.G)
+    if duration <= _TIME_TOL * max(1.0, horizon):
+        piece = Piece(mode.name, [start], 0.0, low, high, jumps)
+        end, duration = start, 0.0
+    elif frozen and not np.any(U.c):      # x' = 0: one set for the whole visit
+        piece = Piece(mode.name, [start], duration, low, high, jumps)
+        end = start
+    else:
+        steps = max(1, int(math.ceil(duration / delta - 1e-9)))
+        step = duration / steps
+        flowpipe = reach_zonotope(mode.A, start, U, step, steps, order=order)
         kept: list[Zonotope] = []
+        contact = None
         for region in flowpipe.sets:
             if _outside(region, mode.invariant):
                 break
             cut = _cut(region, mode.invariant)
             if cut is None:
                 break
+            if cut is not region and contact is None:
+                contact = len(kept)
             kept.append(cut)
-        piece = Piece(name, kept, delta, low, high, jumps)
-        result.pieces.append(piece)
-        for edge in (e for e in edges if e.source == name):
+        piece = Piece(mode.name, kept, step, low, high, jumps, contact)
+        end = flowpipe.end if len(kept) == steps else None
+    out, reason = [], ""
+    for edge in edges:
+        clocks, others = [], []
+        for a, b in edge.guard:
+            clock = _clock(a, mode.A, start, U)
+            (clocks if clock is not None else others).append((a, b, clock))
+        t_on, t_off = 0.0, duration
+        for _a, b, (g0, rate) in clocks:
+            on, off = _times(g0, rate, b)
+            t_on, t_off = max(t_on, on), min(t_off, off)
+        if t_on > t_off + _TIME_TOL * max(1.0, t_off):
+            continue                                  # the guard's clocks never allow it
+        instant = t_off - t_on <= _TIME_TOL * max(1.0, t_off)
+        if instant and abs(t_on - duration) <= _TIME_TOL * max(1.0, duration) \
+                and end is not None:
+            region = _cut(end, [(a, b) for a, b, _ in others] + list(mode.invariant))
+            if region is None:
+                continue
+            regions, first, last = [region], low + duration, high + duration
+        else:
             hits = [(k, g) for k, g in ((k, _cut(region, edge.guard))
-                                        for k, region in enumerate(kept)) if g is not None]
+                                        for k, region in enumerate(piece.sets))
+                    if g is not None]
             if not hits:
                 continue
-            if jumps >= max_jumps:
-                result.complete = False
-                result.reason = (f"the jump bound {max_jumps} stopped the search in mode "
-                                 f"{name} at t >= {piece.window(hits[0][0])[0]:.4g} s")
-                continue
-            hull = hits[0][1].interval_hull()
-            for _k, g in hits[1:]:
-                other = g.interval_hull()
-                hull = type(hull)(np.minimum(hull.low, other.low),
-                                  np.maximum(hull.high, other.high))
-            after = to_zonotope(hull).linear_map(edge.M)
-            after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
-            first_low, _ = piece.window(hits[0][0])
-            _, last_high = piece.window(hits[-1][0])
-            if first_low < horizon:
-                queue.append((edge.target, after, first_low, last_high, jumps + 1))
-    return result
+            regions = [g for _k, g in hits]
+            first, last = piece.window(hits[0][0])[0], piece.window(hits[-1][0])[1]
+        if jumps >= max_jumps:
+            reason = (f"the jump bound {max_jumps} stopped the search in mode {mode.name} "
+                      f"at t >= {first:.4g} s")
+            continue
+        after = to_zonotope(_hull(regions) if len(regions) > 1 else regions[0])
+        after = after.linear_map(edge.M)
+        after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
+        if first < horizon:
+            out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low)))
+    return piece, out, reason

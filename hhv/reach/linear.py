@@ -83,6 +83,14 @@ class Discretisation:
     U0: ConvexSet
     first: np.ndarray
     step: np.ndarray
+    inputs: Zonotope | None = None
+
+    def input_support(self, direction: np.ndarray) -> float:
+        """rho(l, V - drift): the varying input's effect over one step."""
+        if self.inputs is not None:
+            return self.inputs.support_function(direction)
+        return self.delta * self.U0.support_function(direction) + float(
+            np.abs(direction) @ self.step)
 
     @staticmethod
     def of(A: np.ndarray, X0: ConvexSet, U: ConvexSet, delta: float) -> "Discretisation":
@@ -118,7 +126,53 @@ class Discretisation:
         if not (np.all(np.isfinite(first)) and np.all(np.isfinite(step))):
             raise ValueError(f"the discretisation error is not finite at delta = {delta}: "
                              "take a smaller step")
-        return Discretisation(delta, Phi, phi1 @ centre, U0, first, step)
+        Z0 = to_zonotope(U0)
+        inputs = None if Z0 is None else _moments(A, Z0.G, delta)
+        return Discretisation(delta, Phi, phi1 @ centre, U0, first, step, inputs)
+
+
+MOMENT_ORDER = 5.0
+"""Generators per dimension kept in the one-step input zonotope (Girard reduction)."""
+
+
+def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope:
+    """A zonotope containing int_0^delta e^{A r} u(r) dr for every measurable u with
+    values in the zonotope <0, G> (the varying input U0).
+
+    On a sub-step h (with h ||A|| <= 1/2), the integral is sum_i A^i int_0^h r^i/i!
+    u(r) dr, and each weighted mean int r^i/i! u lies in h^(i+1)/(i+1)! U0 (U0 is
+    convex and symmetric), so it lies in the sum of the sets h^(i+1)/(i+1)! A^i U0
+    for i <= eta plus a box for the tail, whose infinity norm is at most
+    h (h a)^(eta+1) e^(ha) / (eta+2)! max|U0| (a = ||A||_inf). These are the input
+    Taylor terms of CORA's linear reachability (Althoff, PhD thesis 2010, sec. 3.2).
+    The step is the sum of its sub-steps, e^{A j h} V_h for j < s. The result is
+    reduced to MOMENT_ORDER generators per dimension (Girard), which encloses it.
+    """
+    n = A.shape[0]
+    if G.shape[1] == 0 or not np.any(G):
+        return Zonotope(np.zeros(n), np.zeros((n, 0)))
+    a = _norm(A)
+    subs = max(1, int(math.ceil(delta * a / 0.5)))
+    h = delta / subs
+    eta, tail = 0, math.inf
+    while eta < 30:
+        tail = (h * a) ** (eta + 1) / math.factorial(eta + 2) * math.exp(h * a)
+        if tail <= 1e-10:
+            break
+        eta += 1
+    parts, term = [], G.astype(float)
+    for i in range(eta + 1):
+        parts.append(term * (h ** (i + 1) / math.factorial(i + 1)))
+        term = A @ term
+    radius = h * tail * float(np.abs(G).sum(axis=1).max())
+    parts.append(np.eye(n) * radius)
+    sub_step = np.hstack(parts)
+    E = expm(A * h)
+    moved, blocks = sub_step, []
+    for _ in range(subs):
+        blocks.append(moved)
+        moved = E @ moved
+    return Zonotope(np.zeros(n), np.hstack(blocks)).reduce(MOMENT_ORDER)
 
 
 def _largest(region: ConvexSet) -> np.ndarray:
@@ -139,6 +193,7 @@ class Flowpipe:
     steps: int
     _support: callable
     sets: list[ConvexSet] | None = None
+    end: ConvexSet | None = None
     cache: dict = field(default_factory=dict)
 
     def times(self) -> np.ndarray:
@@ -182,12 +237,13 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
         inputs = 0.0            # sum_{i<k} rho((Phi')^i d, V)
         for k in range(steps):
             moved = PhiT @ ell
-            step_input = float(ell @ disc.drift) + delta * U0.support_function(ell)
-            omega0 = max(X0.support_function(ell), X0.support_function(moved) + step_input) \
+            drift = float(ell @ disc.drift)
+            hull_input = drift + delta * U0.support_function(ell)
+            omega0 = max(X0.support_function(ell), X0.support_function(moved) + hull_input) \
                 + float(np.abs(ell) @ disc.first)
             values[k] = omega0 + inputs
             # the input term picked up between step k and k+1: rho(Phi'^k d, V)
-            inputs += step_input + float(np.abs(ell) @ disc.step)
+            inputs += drift + disc.input_support(ell)
             ell = moved
         return values
 
@@ -214,13 +270,14 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     a direction l they add rho(l, Phi^k Omega_0) and the exact input sum
     sum_{i<k} rho((Phi')^i l, V), so that no reduction error enters a bound.
     ``keep_sets=False`` skips the explicit sets (bounds only, little memory).
+    ``end`` is the time-point set Phi^N X0 + S_N, which contains x(N delta).
     """
     A = _check(A, X0, U)
     Z0, ZU = to_zonotope(X0), to_zonotope(U)
     if Z0 is None or ZU is None:
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)
-    V = Zonotope(disc.drift, np.hstack([delta * ZU.G, np.diag(disc.step)]))
+    V = Zonotope(disc.drift, disc.inputs.G)
     hull = _first_hull(Z0, disc.Phi, Zonotope(disc.drift, delta * ZU.G))
     omega0 = Zonotope(hull.c, np.hstack([hull.G, np.diag(disc.first)]))
     n = A.shape[0]
@@ -228,13 +285,17 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     homogeneous = omega0
     accumulated = Zonotope(np.zeros(n), np.zeros((n, 0)))
     image = V            # Phi^k V
+    point = Z0           # Phi^k X0
     for _ in range(steps if keep_sets else 0):
-        sets.append(Zonotope(homogeneous.c + accumulated.c,
-                             np.hstack([homogeneous.G, accumulated.G])))
-        accumulated = Zonotope(accumulated.c + image.c,
-                               np.hstack([accumulated.G, image.G])).reduce(order)
+        sets.append(Zonotope.trusted(homogeneous.c + accumulated.c,
+                                     np.hstack([homogeneous.G, accumulated.G])))
+        accumulated = Zonotope.trusted(accumulated.c + image.c,
+                                       np.hstack([accumulated.G, image.G])).reduce(order)
         homogeneous = homogeneous.linear_map(disc.Phi)
         image = image.linear_map(disc.Phi)
+        point = point.linear_map(disc.Phi)
+    end = (Zonotope(point.c + accumulated.c, np.hstack([point.G, accumulated.G]))
+           if keep_sets else None)
     PhiT = disc.Phi.T
 
     def support(d: np.ndarray) -> np.ndarray:
@@ -246,4 +307,4 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
             ell = PhiT @ ell
         return values
 
-    return Flowpipe(delta, steps, support, sets if keep_sets else None)
+    return Flowpipe(delta, steps, support, sets if keep_sets else None, end)

@@ -96,6 +96,15 @@ class Zonotope(ConvexSet):
         object.__setattr__(self, "c", c)
         object.__setattr__(self, "G", G)
 
+    @classmethod
+    def trusted(cls, c: np.ndarray, G: np.ndarray) -> "Zonotope":
+        """A zonotope from a float centre (n,) and generators (n, m) that the caller
+        has already checked: no copy, no validation (the reachability loops)."""
+        z = object.__new__(cls)
+        object.__setattr__(z, "c", c)
+        object.__setattr__(z, "G", G)
+        return z
+
     @property
     def dim(self) -> int:
         return self.c.shape[0]
@@ -125,7 +134,13 @@ class Zonotope(ConvexSet):
 
     def linear_map(self, matrix) -> "Zonotope":
         M = np.asarray(matrix, dtype=float)
+        if M.ndim == 2 and M.shape[1] == self.dim:
+            return Zonotope.trusted(M @ self.c, M @ self.G)
         return Zonotope(M @ self.c, M @ self.G)
+
+    def interval_hull(self) -> "Box":
+        radius = np.abs(self.G).sum(axis=1)
+        return Box(self.c - radius, self.c + radius)
 
     def _shifted(self, offset) -> "Zonotope":
         return Zonotope(self.c + offset, self.G)
@@ -153,7 +168,7 @@ class Zonotope(ConvexSet):
         order_ = np.argsort(score, kind="stable")
         small, large = order_[:boxed], order_[boxed:]
         box = np.diag(np.abs(self.G[:, small]).sum(axis=1))
-        return Zonotope(self.c, np.hstack([self.G[:, large], box]))
+        return Zonotope.trusted(self.c, np.hstack([self.G[:, large], box]))
 
     def intersect_halfspace(self, a, b: float) -> "Zonotope | None":
         """An enclosing zonotope of {x in Z : a.x <= b}, or None when that is empty.
@@ -168,16 +183,17 @@ class Zonotope(ConvexSet):
         slack = b - a @ self.c + np.abs(weights).sum()  # b - (min of a.x over Z)
         if slack < 0:
             return None
+        total = np.abs(weights).sum()
+        if slack >= 2 * total:
+            return self                      # the whole zonotope satisfies a.x <= b
         low, high = -np.ones(weights.size), np.ones(weights.size)
-        with np.errstate(over="ignore", divide="ignore"):  # tiny weights leave xi_j free
-            for j, w in enumerate(weights):
-                # w xi_j <= slack - |w| with the other terms at their least: xi_j's far end
-                if w > 0:
-                    high[j] = min(1.0, slack / w - 1.0)
-                elif w < 0:
-                    low[j] = max(-1.0, 1.0 - slack / -w)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            # w xi_j <= slack - |w| with the other terms at their least: xi_j's far end
+            far = slack / np.abs(weights) - 1.0   # tiny weights leave xi_j free (inf)
+        high = np.where(weights > 0, np.minimum(1.0, far), high)
+        low = np.where(weights < 0, np.maximum(-1.0, -far), low)
         middle, radius = (low + high) / 2, (high - low) / 2
-        return Zonotope(self.c + self.G @ middle, self.G * radius)
+        return Zonotope.trusted(self.c + self.G @ middle, self.G * radius)
 
 
 class Point(Zonotope):

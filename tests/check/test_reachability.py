@@ -65,9 +65,70 @@ def test_thermostat(tmp_path):
 
 
 def test_mission_is_unknown_with_the_reason(specs_dir):
+    """Omega(Theta) is enclosed, but the yaw angle drifts in the vc modes (no heading
+    hold): the assume-guarantee rounds cannot close, and the message says which
+    argument of a sine or cosine grew."""
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
-    assert found["above_ground"].verdict is Verdict.UNKNOWN
-    assert "nonlinear" in found["above_ground"].message
+    speed = found["speed"]
+    assert speed.verdict is Verdict.UNKNOWN
+    assert "assume-guarantee rounds" in speed.message and "argument" in speed.message
+
+
+def test_mission_findings_replay_on_the_spec_flows(repo_root):
+    """above_ground is violated: the witness run (Fault at 0, Emergency in vc) is
+    replayed here with solve_ivp on the composed flows of the spec (evaluate()), not on
+    the enclosure the analysis used."""
+    from hhv.compose.product import composed_flows
+    from hhv.lang.loader import load
+    from hhv.model.expr import evaluate
+
+    path = repo_root / "docs" / "examples" / "mission_findings.hhv"
+    found = {r.property: r for r in check_file(path, import_root=repo_root)}
+    assert found["yaw_rate"].verdict is Verdict.VIOLATED
+    result = found["above_ground"]
+    assert result.verdict is Verdict.VIOLATED
+    witness = result.witness
+    assert [step["mode"] for step in witness["run"]] == [
+        "(Start_s, Start_p, start)", "(Emergency_s, Emergency_p, vc)"]
+    model = load(path, import_root=repo_root)
+    system = model.system("Mission")
+    layout = witness["state_layout"]
+    bounds = {f"{c.name}.{d.name}": d.bound.interval_hull()
+              for c in system.components for d in c.disturbances}
+    flows = composed_flows(system, ("Emergency_s", "Emergency_p", "vc"))
+
+    def split(y):
+        values, start = {}, 0
+        for name, dim in layout:
+            values[name] = y[start:start + dim]
+            start += dim
+        return values
+
+    def rhs(_t, y, xi):
+        values, start = split(y), 0
+        for name, (dim, _b) in [(n, (d, None)) for n, d in witness["disturbance_layout"]]:
+            hull = bounds[name]
+            values[name] = hull.center + hull.radius * np.asarray(xi[start:start + dim])
+            start += dim
+        out = np.zeros_like(y)
+        start = 0
+        for name, dim in layout:
+            if name in flows:
+                out[start:start + dim] = evaluate(flows[name], values)[:, 0]
+            start += dim
+        return out
+
+    # the jump Start -> Emergency at 0 resets only ts (to 0), which is 0 already
+    y = np.array(witness["initial_state"], dtype=float)
+    segments = witness["disturbance"] + [{"from_s": witness["time_s"] + 1e-6}]
+    z = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])]) + 2
+    for here, after in zip(segments[:-1], segments[1:]):
+        t0, t1 = here["from_s"], min(after["from_s"], witness["time_s"])
+        if t1 <= t0:
+            continue
+        y = solve_ivp(rhs, (t0, t1), y, args=(here["xi"],), rtol=1e-10,
+                      atol=1e-12).y[:, -1]
+    assert y[z] >= 2.0          # at the ground (z = h_start) or past it
 
 
 def test_an_equality_is_never_proved_from_one_side(tmp_path):

@@ -2,6 +2,7 @@
 detection (scipy solve_ivp), and the jump bound."""
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
@@ -83,3 +84,24 @@ def test_jump_bound_makes_the_result_incomplete():
     result = reach_hybrid(modes, edges, [("fall", Box([10.0, 0.0], [10.2, 0.0]))], 6.0,
                           0.01, max_jumps=1)
     assert not result.complete and "jump bound" in result.reason
+
+
+def test_a_clock_guard_is_taken_at_its_instant_from_the_time_point_set():
+    """x' = -x with a clock c' = 1: the mode is left at exactly c = 1 (invariant c <= 1,
+    guard c >= 1). The target starts at exactly t = 1 (no widening), from a set that
+    contains e^{-1} x0 and is not the hull over a time step."""
+    A = np.array([[-1.0, 0.0], [0.0, 0.0]])
+    clock = np.array([0.0, 1.0])
+    modes = [LinearMode("a", A, Point([0.0, 1.0]), ((clock, 1.0),)),
+             LinearMode("b", A, Point([0.0, 1.0]))]
+    edges = [LinearEdge("a", "b", ((-clock, -1.0),), np.eye(2), np.zeros(2))]
+    result = reach_hybrid(modes, edges, [("a", Box([1.0, 0.0], [2.0, 0.0]))], 3.0, 0.03)
+    second = next(p for p in result.pieces if p.mode == "b")
+    assert second.start_low == pytest.approx(1.0, abs=1e-12)
+    assert second.start_high == pytest.approx(1.0, abs=1e-12)
+    start = second.sets[0].interval_hull()
+    # x(1) in [e^-1, 2 e^-1]; the first set of b covers [1, 1 + delta] only
+    assert start.low[0] <= np.exp(-1) and start.high[0] >= 2 * np.exp(-1)
+    assert start.high[0] <= 2 * np.exp(-1) * 1.001
+    first = next(p for p in result.pieces if p.mode == "a")
+    assert len(first.sets) * first.delta == pytest.approx(1.0)

@@ -1,0 +1,190 @@
+"""Sound linear enclosures of flows that are polynomials in nonlinear atoms.
+
+The paper's output kinematics x_out' = Omega'(Theta) C x_in and the pc law
+u = F x_in + G Omega(Theta) Kp (r - x_out) are, after composition, polynomials
+in sines and cosines of the angles whose coefficients are affine in the states
+(:class:`hhv.model.expr.AtomPolynomial`):
+
+    f(x) = sum_m  m(x) l_m(x),   m a product of atoms, l_m affine.
+
+For any numbers c_m, f(x) = sum_m c_m l_m(x) + r(x) with the remainder
+r(x) = sum_m (m(x) - c_m) l_m(x). hhv takes c_m = m at the centre of the
+atoms' argument intervals (the small-angle model when those are centred at 0)
+and, for every state in a set X where each argument lies in its interval and
+each l_m in its range,
+
+    r(x) in R = sum_m [m(X) - c_m] * [l_m(X)],
+
+evaluated in interval arithmetic with outward rounding (mpmath.iv), so R
+encloses the remainder rigorously. The flow is then the linear flow
+x' = sum_m c_m l_m(x) with the extra bounded input r in R, an interval-matrix
+enclosure in the sense of Althoff's conservative linearisation (HSCC 2008),
+except that the remainder is bounded through the *ranges of the forms l_m*
+rather than the box of the states: the pc law's l_m is the tracking error
+r - x_out, small even when r and x_out each range over metres.
+
+The ranges over X are not known before the reachable set is: hhv.check closes
+the circle by an assume-guarantee iteration (docs/reachability.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from mpmath import iv
+
+from hhv.model.expr import AffineForm, Atom, AtomPolynomial
+
+_INTERVAL = {"sin": iv.sin, "cos": iv.cos, "tan": iv.tan, "exp": iv.exp, "sqrt": iv.sqrt}
+_POINT = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "sqrt": np.sqrt}
+
+
+class NotEnclosable(Exception):
+    """The polynomial has an atom or a form that this enclosure cannot bound."""
+
+
+@dataclass(frozen=True)
+class Form:
+    """The linear function a.x + b of the stacked states x, scaled so that
+    max |a_i| = 1 and the first nonzero a_i is positive; ``key`` identifies it."""
+
+    a: np.ndarray
+    b: float
+
+    @property
+    def key(self) -> bytes:
+        return np.round(np.append(self.a, self.b), 12).tobytes()
+
+
+def normalised(a: np.ndarray, b: float) -> tuple[Form, float] | None:
+    """(form, s) with a.x + b = s (form.a.x + form.b), or None if a is zero."""
+    nonzero = np.flatnonzero(a)
+    if nonzero.size == 0:
+        return None
+    s = float(np.max(np.abs(a)))
+    if a[nonzero[0]] < 0:
+        s = -s
+    return Form(a / s, b / s), s
+
+
+def _scaled_interval(bounds: tuple[float, float], s: float):
+    low, high = bounds
+    return iv.mpf([s * low, s * high]) if s > 0 else iv.mpf([s * high, s * low])
+
+
+class FlowEnclosure:
+    """The flows of one mode: affine rows as they are, polynomial rows enclosed.
+
+    ``polynomials`` maps a state (its offset in the stacked vector) to its
+    flow polynomial; ``layout`` is the stacked states (name -> dimension).
+    """
+
+    def __init__(self, polynomials: dict[int, AtomPolynomial], layout: dict[str, int]):
+        self.layout = layout
+        self.polynomials = polynomials
+        self.arguments: dict[Atom, tuple[Form, float]] = {}
+        self.rows: list[tuple[int, tuple, AffineForm]] = []   # (offset, monomial, l_m)
+        for offset, polynomial in polynomials.items():
+            for atom in polynomial.atoms():
+                if atom.function not in _INTERVAL:
+                    raise NotEnclosable(f"{atom.function} has no interval enclosure here")
+                self.arguments[atom] = self._form(atom.argument, 0)
+            for monomial, coefficient in polynomial.terms.items():
+                if monomial:
+                    self.rows.append((offset, monomial, coefficient))
+        try:
+            self._matrices = {id(c): c.matrix(layout) for _o, _m, c in self.rows}
+        except KeyError as name:
+            raise NotEnclosable(f"{name} is not a state") from None
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        """The exact value of the enclosed terms at the stacked state x (simulation)."""
+        total = np.zeros(x.shape[0])
+        atoms = {a: float(_POINT[a.function](s * (form.a @ x + form.b)))
+                 for a, (form, s) in self.arguments.items()}
+        for offset, monomial, coefficient in self.rows:
+            factor = float(np.prod([atoms[a] for a in monomial]))
+            rows = slice(offset, offset + coefficient.rows)
+            total[rows] += factor * (self._matrices[id(coefficient)] @ x
+                                     + coefficient.constant[:, 0])
+        return total
+
+    def _form(self, affine: AffineForm, row: int) -> tuple[Form, float] | None:
+        try:
+            a = affine.matrix(self.layout)[row]
+        except KeyError as name:
+            raise NotEnclosable(f"{name} is not a state") from None
+        return normalised(a, float(affine.constant[row, 0]))
+
+    def forms(self) -> list[Form]:
+        """Every linear function whose range the remainder needs (deduplicated)."""
+        found: dict[bytes, Form] = {}
+        for form, _s in self.arguments.values():
+            found[form.key] = form
+        for _offset, _monomial, coefficient in self.rows:
+            for i in range(coefficient.rows):
+                pair = self._form(coefficient, i)
+                if pair is not None:
+                    found[pair[0].key] = pair[0]
+        return list(found.values())
+
+    def _argument_range(self, atom: Atom, ranges) -> tuple[float, float]:
+        form, s = self.arguments[atom]
+        low, high = ranges[form.key]
+        return (s * low, s * high) if s > 0 else (s * high, s * low)
+
+    def widest_argument(self, ranges) -> tuple[str, tuple[float, float]]:
+        """The atom argument with the widest range: (its text, its range)."""
+        atom = max(self.arguments, key=lambda a: np.subtract(*self._argument_range(a, ranges)[::-1]))
+        names = [f"{name}[{i}]" for name, dim in self.layout.items() for i in range(dim)]
+        form, s = self.arguments[atom]
+        text = " + ".join(f"{s * form.a[i]:.3g} {names[i]}" for i in np.flatnonzero(form.a))
+        return text, self._argument_range(atom, ranges)
+
+    def centre(self, ranges) -> dict[Atom, float]:
+        """c for each atom: its value at the centre of its argument's range, or at
+        zero states when no range is known (the small-angle model)."""
+        found = {}
+        for atom, (form, s) in self.arguments.items():
+            if ranges is None:
+                argument = s * form.b
+            else:
+                low, high = self._argument_range(atom, ranges)
+                argument = 0.5 * (low + high)
+            found[atom] = float(_POINT[atom.function](argument))
+        return found
+
+    def linear_part(self, n: int, centre: dict[Atom, float]) -> tuple[np.ndarray, np.ndarray]:
+        """(A, c) of x' = A x + c over the polynomial rows, with every monomial at c_m."""
+        A, c = np.zeros((n, n)), np.zeros(n)
+        for offset, polynomial in self.polynomials.items():
+            for monomial, coefficient in polynomial.terms.items():
+                factor = float(np.prod([centre[a] for a in monomial])) if monomial else 1.0
+                rows = slice(offset, offset + coefficient.rows)
+                A[rows] += factor * coefficient.matrix(self.layout)
+                c[rows] += factor * coefficient.constant[:, 0]
+        return A, c
+
+    def remainder(self, n: int, centre: dict[Atom, float], ranges) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+        """(low, high) of the remainder box R over the states where every form lies
+        in ``ranges`` (form key -> (low, high)), outward rounded."""
+        total = [iv.mpf(0) for _ in range(n)]
+        atoms = {a: _INTERVAL[a.function](iv.mpf(list(self._argument_range(a, ranges))))
+                 for a in self.arguments}
+        for offset, monomial, coefficient in self.rows:
+            product = iv.mpf(1)
+            for atom in monomial:
+                product = product * atoms[atom]
+            factor = product - iv.mpf(float(np.prod([centre[a] for a in monomial])))
+            for i in range(coefficient.rows):
+                pair = self._form(coefficient, i)
+                if pair is None:
+                    value = factor * iv.mpf(float(coefficient.constant[i, 0]))
+                else:
+                    form, s = pair
+                    value = factor * _scaled_interval(ranges[form.key], s)
+                total[offset + i] += value
+        # iv works at double precision, so its endpoints are floats, rounded outwards
+        return (np.array([float(t.a) for t in total]), np.array([float(t.b) for t in total]))

@@ -1,0 +1,60 @@
+"""The mission's flows as polynomials in sines and cosines, and the enclosure of their
+remainder: exact at random states, and sound (every state in the assumed ranges has its
+remainder in the box)."""
+
+import numpy as np
+import pytest
+
+from hhv.check.reachability import _Linearised
+from hhv.compose.product import compose, composed_flows
+from hhv.model.expr import atom_polynomial, evaluate
+
+
+@pytest.fixture(scope="module")
+def mission_product(mission):
+    prop = next(p for p in mission.own_properties() if p.name == "speed")
+    linear = _Linearised(mission, prop)
+    return linear, compose(linear.system, explain=False)
+
+
+def test_atom_polynomials_equal_the_flows(mission_product):
+    linear, product = mission_product
+    rng = np.random.default_rng(1)
+    checked = 0
+    for mode in product.modes:
+        for rhs in composed_flows(linear.system, mode).values():
+            polynomial = atom_polynomial(rhs)
+            assert polynomial is not None
+            for _ in range(5):
+                values = {v: rng.normal(size=(d, 1)) for v, d in linear.states.items()}
+                values.update({v: rng.normal(size=(d, 1))
+                               for v, (d, _b) in linear.disturbances.items()})
+                assert np.allclose(polynomial.value(values), evaluate(rhs, values),
+                                   atol=1e-12)
+                checked += 1
+    assert checked > 100
+
+
+def test_the_remainder_box_contains_every_remainder(mission_product):
+    """Draw ranges for the forms, then states whose forms lie in them: the exact
+    nonlinear terms minus the linear part lie in the remainder box."""
+    linear, product = mission_product
+    mode = ("PathZ_s", "PathZ_p", "pc")
+    _A, _U, enclosure = linear.flow(mode)
+    rng = np.random.default_rng(2)
+    n = linear.n
+    centre_state = np.zeros(n)
+    spread = np.full(n, 0.3)
+    # ranges of every form over the box centre +- spread (by interval bounds of a.x + b)
+    forms = enclosure.forms()
+    ranges = {f.key: (f.a @ centre_state + f.b - np.abs(f.a) @ spread,
+                      f.a @ centre_state + f.b + np.abs(f.a) @ spread) for f in forms}
+    centre = enclosure.centre(ranges)
+    A_lin, c_lin = enclosure.linear_part(n, centre)
+    low, high = enclosure.remainder(n, centre, ranges)
+    for _ in range(500):
+        x = centre_state + spread * rng.uniform(-1, 1, n)
+        r = enclosure.value(x) - (A_lin @ x + c_lin)
+        assert np.all(r >= low - 1e-12) and np.all(r <= high + 1e-12)
+    # and the box is not vacuous: it is small for small angles
+    assert np.max(high - low) < 2.0
