@@ -15,15 +15,24 @@ With ``--peers`` the same instances also run in Hylaa, in the same run, from a v
 environment the script creates (benchmarks/.peers-venv: hylaa from PyPI with
 swiglpk 5.0.10, the version whose array conversion works; see
 ../shared/research/peer_runs.md). Hylaa's default mode is simulation-equivalent: exact
-at the time steps, not a dense-time bound. CORApy is not on PyPI and is not run here.
+at the time steps, not a dense-time bound.
 
-    python benchmarks/bench_linear.py [--spaceex DIR] [--repeat 3] [--peers]
+With ``--corapy DIR`` (or CORAPY=DIR), DIR a CORApy tree (the folder holding
+cora_python/, e.g. ``git archive HEAD cora_python`` of Floriannue/CORApy; it is not on
+PyPI), CORApy's linearSys.reach also runs on helicopter28 and building48 (zonotopes,
+'standard', the same step, taylorTerms 4, zonotopeOrder 20), from a virtual environment
+the script creates (benchmarks/.corapy-venv, with the versions of CORApy's lock file),
+by benchmarks/peers/corapy_run.py with PYTHONPATH=DIR. Its time is the reach call's;
+its peak memory is tracemalloc's, as for hhv; its range is over the time-interval sets.
+
+    python benchmarks/bench_linear.py [--spaceex DIR] [--repeat 3] [--peers] [--corapy DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -41,6 +50,13 @@ from hhv.sets import Box  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "benchmarks" / "spaceex"
 PEERS_VENV = Path(__file__).resolve().parent / ".peers-venv"
+CORAPY_VENV = Path(__file__).resolve().parent / ".corapy-venv"
+#: CORApy's dependencies at the versions of its poetry.lock (its verify needs numpy < 2.4),
+#: without torch/onnx (only its neural-network part uses them).
+CORAPY_PACKAGES = ["numpy==2.3.1", "scipy==1.16.0", "cvxpy==1.6.6", "clarabel==0.11.1",
+                   "matplotlib", "cvxopt", "ecos", "shapely", "sympy"]
+#: The instances CORApy runs (its reach keeps every set: ISS at step 0.002 does not fit).
+CORAPY_RUNS = ("helicopter28 x8", "building48 x25, T=1", "building48 x25, T=20")
 
 #: (name, model, scenario, horizon, step, output: ("x", index) or ("y", row), limit, algorithms)
 #: Hylaa runs each instance at the same step, except ISS: at 0.002 it takes more than ten
@@ -95,13 +111,48 @@ def run_hylaa(python: Path, model, horizon, step, direction, limit, approx) -> d
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def corapy_python() -> Path:
+    """CORApy's interpreter, creating its virtual environment the first time."""
+    python = CORAPY_VENV / "bin" / "python"
+    if not python.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(CORAPY_VENV)], check=True)
+        subprocess.run([str(python), "-m", "pip", "install", "-q", *CORAPY_PACKAGES],
+                       check=True)
+    return python
+
+
+def run_corapy(python: Path, tree: Path, model, horizon, step, direction, repeat) -> dict:
+    with tempfile.TemporaryDirectory() as scratch:
+        instance = Path(scratch) / "instance.npz"
+        np.savez(instance, A=model.A, B=model.B, c=direction, x_low=model.x_low,
+                 x_high=model.x_high, u_low=model.u_low, u_high=model.u_high, step=step,
+                 horizon=horizon)
+        env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
+        out = subprocess.run([str(python), str(Path(__file__).parent / "peers" / "corapy_run.py"),
+                              str(instance), "--repeat", str(repeat)], capture_output=True,
+                             text=True, timeout=1800, cwd=scratch, env=env)
+    if out.returncode != 0:
+        return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1][:80]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spaceex", type=Path, default=DEFAULT)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--peers", action="store_true", help="also run Hylaa (see above)")
+    parser.add_argument("--corapy", type=Path, default=os.environ.get("CORAPY"),
+                        metavar="DIR", help="also run CORApy from this tree (see above)")
     args = parser.parse_args()
     python = peers_python() if args.peers else None
+    corapy = None
+    if args.corapy is None:
+        print("CORApy skipped: no CORApy tree given (--corapy DIR or CORAPY=DIR, the folder "
+              "holding cora_python/; it is not on PyPI)")
+    elif not (args.corapy / "cora_python").is_dir():
+        print(f"CORApy skipped: {args.corapy} holds no cora_python/")
+    else:
+        corapy = corapy_python()
     print(f"{'instance':24s} {'algorithm':9s} {'step':>7s} {'time (s)':>9s} {'peak MB':>8s}"
           f"  {'range of the output':28s} verdict")
     for name, model_file, scenario, horizon, step, output, limit, algorithms in INSTANCES:
@@ -136,6 +187,20 @@ def main() -> None:
                 answer = "error reachable" if found["error_reachable"] else "safe"
                 print(f"{name:24s} {label:9s} {peer_step:7.4f} {found['time_s']:9.3f} "
                       f"{'-':>8s}  {'(no bound; checks the limit)':28s} <= {limit:g}: {answer}")
+        if corapy is not None and name in CORAPY_RUNS:
+            found = run_corapy(corapy, args.corapy.resolve(), model, horizon, step, direction,
+                               args.repeat)
+            if "error" in found:
+                print(f"{name:24s} {'CORApy':9s} {step:7.4f} {'-':>9s} {'-':>8s}  "
+                      f"failed: {found['error']}")
+                continue
+            low, high = found["low"], found["high"]
+            verdict = ""
+            if limit is not None:
+                verdict = (f"<= {limit:g}: proved" if high <= limit else
+                           f"<= {limit:g}: not proved at this step")
+            print(f"{name:24s} {'CORApy':9s} {step:7.4f} {found['time_s']:9.3f} "
+                  f"{found['peak_mb']:8.1f}  [{low:11.4e}, {high:11.4e}]   {verdict}")
 
 
 if __name__ == "__main__":

@@ -6,15 +6,18 @@ drift = Phi1(A, delta) u_c (the exact effect of the constant centre over a step,
 Phi1 = int_0^delta e^{As} ds):
 
     Omega_0     = CH(X0, Phi X0 + drift + delta U0) + box(first)   contains x([0, delta]),
-    Omega_{k+1} = Phi Omega_k + V,  V = drift + delta U0 + box(step),
+    Omega_{k+1} = Phi Omega_k + V,  V = drift + V0,
                   and Omega_k contains x([k delta, (k+1) delta]).
 
 The boxes bound the remainders: of the interpolation of e^{At} x0 between x0 and
-Phi x0, of the constant input's path, and of the time-varying part, whose
-integral over a step is delta * (its mean, in U0) plus at most box(step), for
-every measurable u. :class:`Discretisation` takes, componentwise, the smaller of
-the infinity-norm terms of Girard (HSCC 2005) and Le Guernic and Girard (NAHS
-2010) and the entrywise Phi2(|A|) boxes of Frehse et al. (CAV 2011).
+Phi x0, of the constant input's path, and (in Omega_0) of the time-varying part.
+:class:`Discretisation` takes, componentwise, the smaller of the infinity-norm
+terms of Girard (HSCC 2005) and Le Guernic and Girard (NAHS 2010) and the
+entrywise Phi2(|A|) boxes of Frehse et al. (CAV 2011). V0, the varying input's
+effect over a step, is the zonotope of its input moments (:func:`_moments`, the
+input Taylor terms of CORA); on stiff steps (delta ||A|| > 10), or where that
+zonotope would be large (MOMENT_BUDGET), it is delta U0 + box(step), the
+integral's mean plus its remainder box.
 
 * :func:`reach_zonotope` (GLGM06 style, wrapping-free): Omega_k = Phi^k Omega_0 +
   S_k, where the homogeneous part Phi^k Omega_0 is mapped exactly (its number
@@ -23,7 +26,7 @@ the infinity-norm terms of Girard (HSCC 2005) and Le Guernic and Girard (NAHS
   are never multiplied by Phi again.
 * :func:`reach_support` (LGG09 style): no set is formed. For a direction l,
   rho(l, Omega_k) = rho((Phi')^k l, Omega_0) + sum_{i<k} rho((Phi')^i l, V),
-  with rho(l, V) = l'drift + delta rho(l, U0) + |l|'step, for the template
+  with rho(l, V) = l'drift + rho(l, V0), for the template
   directions or for any direction on demand; this scales to hundreds of
   variables with matrix-vector products.
 
@@ -73,8 +76,9 @@ class Discretisation:
         Phi2(M, delta) = sum_{i>=2} delta^i M^{i-2} / i!,
 
     with |.| over a set its largest absolute values (interval hull). Then
-    Omega_0 = CH(X0, Phi X0 + drift + delta U0) + box(first) and
-    V = drift + delta U0 + box(step).
+    Omega_0 = CH(X0, Phi X0 + drift + delta U0) + box(first) and V = drift + V0, with
+    V0 = ``inputs`` (the input moments) when U0 is a zonotope and the step is not
+    stiff, else delta U0 + box(step).
     """
 
     delta: float
@@ -127,12 +131,23 @@ class Discretisation:
             raise ValueError(f"the discretisation error is not finite at delta = {delta}: "
                              "take a smaller step")
         Z0 = to_zonotope(U0)
-        inputs = None if Z0 is None else _moments(A, Z0.G, delta)
+        inputs = None
+        if Z0 is not None and delta * _norm(A) <= 0.5 * MAX_SUBSTEPS:
+            inputs = _moments(A, Z0.G, delta)
+            if inputs.G.size > MOMENT_BUDGET:
+                inputs = None
         return Discretisation(delta, Phi, phi1 @ centre, U0, first, step, inputs)
 
 
 MOMENT_ORDER = 5.0
 """Generators per dimension kept in the one-step input zonotope (Girard reduction)."""
+MAX_SUBSTEPS = 20
+"""Stiff steps (delta ||A|| > 10) keep delta U0 + box(step): the entrywise Phi2(|A|) box
+stays small where the sub-steps of the moments would be many."""
+MOMENT_BUDGET = 100_000
+"""Entries of V0's generator matrix above which delta U0 + box(step) is kept, for speed:
+each step costs a product with it per direction (ISS, 270 states: 155,000 entries, five
+times slower for a bound 5 % tighter)."""
 
 
 def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope:
@@ -277,7 +292,10 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     if Z0 is None or ZU is None:
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)
-    V = Zonotope(disc.drift, disc.inputs.G)
+    if disc.inputs is not None:
+        V = Zonotope(disc.drift, disc.inputs.G)
+    else:
+        V = Zonotope(disc.drift, np.hstack([delta * ZU.G, np.diag(disc.step)]))
     hull = _first_hull(Z0, disc.Phi, Zonotope(disc.drift, delta * ZU.G))
     omega0 = Zonotope(hull.c, np.hstack([hull.G, np.diag(disc.first)]))
     n = A.shape[0]
