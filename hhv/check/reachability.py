@@ -46,7 +46,11 @@ class _Unsupported(Exception):
 
 def _result(model, prop, verdict, start, message, margin=None, certificate=None,
             witness=None) -> Result:
-    return Result(str(model.root), prop.system, prop.name, verdict, METHOD,
+    method = METHOD + (" (small-angle model)" if prop.linearised else "")
+    if prop.linearised:
+        message += ("; this is about the small-angle model (sines and cosines at zero "
+                    "arguments), an approximation of the spec's flows")
+    return Result(str(model.root), prop.system, prop.name, verdict, method,
                   time.perf_counter() - start, message, margin, witness, (), certificate)
 
 
@@ -296,6 +300,12 @@ _CACHE: dict = {}
 system read their bounds from it."""
 
 
+def _small_angle(mode: _Mode) -> tuple[np.ndarray, Zonotope]:
+    """(A, U) of the mode's flow with its atoms at zero arguments."""
+    linear = mode.linear(None)
+    return linear.A, linear.U
+
+
 def _always_rows(model: Model, linear: "_Linearised") -> set[bytes]:
     """The rows of every `always` property of the system, for :func:`_reach`."""
     keys = set()
@@ -313,14 +323,16 @@ def _always_rows(model: Model, linear: "_Linearised") -> set[bytes]:
     return keys
 
 
-def _reach(model: Model, linear: "_Linearised", horizon: float, step: float):
+def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
+           small_angle: bool = False):
     """(flowpipe, rounds, why) of the system's product, computed once per model,
     system, horizon and step. The rows of the system's `always` properties are not
     used to cut the sets where they are also rows of an invariant (the paper's
     Inv_R is both): with them, a property would hold only because the semantics
     blocks the behaviours that break it. Without them the sets over-approximate
-    the semantics, so a proof stays sound."""
-    key = (id(model), linear.system.name, horizon, step)
+    the semantics, so a proof stays sound. ``small_angle``: the sines and cosines at
+    zero arguments, nothing enclosed (``always ... linearised``)."""
+    key = (id(model), linear.system.name, horizon, step, small_angle)
     cached = _CACHE.get(key)
     if cached is not None and cached[0] is model:
         return cached[1]
@@ -343,6 +355,8 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float):
         if chain:
             raise _Unsupported("the system starts with a chain of instantaneous edges")
         initial.append((_mode_name(mode), _initial_set(linear, raw)))
+    if small_angle:
+        modes = [_Mode(m.name, *_small_angle(m), m.invariant, None) for m in modes]
     if any(m.enclosure is not None for m in modes):
         outcome = _enclosed_reach(modes, edges, initial, horizon, step)
     else:
@@ -369,13 +383,14 @@ def check_always(model: Model, prop: Property) -> Result:
         rows = [(atom, linear.matrix(form)[0], limit)
                 for atom in atoms for form, limit, _strict in atom.bounds()]
         step = prop.step or prop.horizon / 1000
-        outcome = _reach(model, linear, prop.horizon, step)
+        outcome = _reach(model, linear, prop.horizon, step, prop.linearised)
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
     flowpipe, rounds, why, probe, by_name, starts = outcome
     enclosed = rounds > 0
     if flowpipe is None or not _all_within(flowpipe, rows, prop.horizon):
-        witness = _witness(probe, by_name, starts, linear, rows, prop.horizon)
+        guide = flowpipe if flowpipe is not None else probe
+        witness = _witness(guide, by_name, starts, linear, rows, prop.horizon)
         if witness is not None:
             return _result(model, prop, Verdict.VIOLATED, start,
                            f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
@@ -445,7 +460,8 @@ def _witness(probe, by_name: dict, starts: dict, linear: "_Linearised", rows,
              horizon: float):
     """A simulated run that breaks a row of the property, or None.
 
-    Guided by ``probe`` (a flowpipe): for the row whose bound passes its limit
+    Guided by ``probe`` (the enclosed sets, or round 0's when the enclosure did not
+    close): for the row whose bound passes its limit
     the most, the visit where it does is traced back through the jumps that
     started it (each at its earliest time); the disturbance is bang-bang on
     that visit, w = centre + radius sign(l' e^{A (T - s)} E) for the mode's
@@ -470,6 +486,7 @@ def _witness(probe, by_name: dict, starts: dict, linear: "_Linearised", rows,
 
 def _simulate(by_name, starts, linear, row, at, horizon):
     from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
 
     atom, a, limit = row
     piece, k = at
@@ -514,7 +531,8 @@ def _simulate(by_name, starts, linear, row, at, horizon):
 
             if s1 <= s0:
                 continue
-            sol = solve_ivp(rhs, (s0, s1), x, method="DOP853", rtol=1e-10, atol=1e-12)
+            sol = solve_ivp(rhs, (s0, s1), x, method="DOP853", rtol=1e-10, atol=1e-12,
+                            dense_output=True)
             if not sol.success:
                 return None
             if mode.invariant:
@@ -526,7 +544,11 @@ def _simulate(by_name, starts, linear, row, at, horizon):
             best = max(best, float(values.max()))
             over = np.flatnonzero(values >= limit + tol)
             if crossing is None and over.size:
-                crossing = (float(sol.t[over[0]]), float(values[over[0]]), visit.mode)
+                t_hit = float(sol.t[over[0]])
+                if over[0] > 0:          # the first instant past the limit, on the dense output
+                    t_hit = brentq(lambda t, dense=sol.sol: float(a @ dense(t)) - limit - tol,
+                                   float(sol.t[over[0] - 1]), t_hit, xtol=1e-9)
+                crossing = (t_hit, float(a @ sol.sol(t_hit)), visit.mode)
             x = sol.y[:, -1]
         if j + 1 < len(chain):
             edge = chain[j + 1].origin[1]

@@ -427,6 +427,7 @@ class PropertyDecl:
     span: Span
     events: tuple[Name, ...] = ()       # entering ... requires {events}
     loop: "LoopDecl | None" = None      # hinf, bounded, stable_switching
+    linearised: bool = False            # always ... linearised: the small-angle model
 
 
 @dataclass(frozen=True)

@@ -948,7 +948,7 @@ class Elaborator:
             options[option.name.text] = self._time(constants, option.value, option.name.text)
         return Property(item.name.text, system.name, PropertyKind(item.kind), predicate,
                         self.module.text_of(item.span), within, options.get("horizon"),
-                        options.get("step"), item.span, events, loop)
+                        options.get("step"), item.span, events, loop, item.linearised)
 
     def _loop(self, item: ast.PropertyDecl, scope: Scope, system: System) -> LoopQuery:
         decl = item.loop

@@ -387,9 +387,10 @@ class _ToAst(Transformer):
         name, system, (kind, predicate, within, *extra), *rest = children
         options = rest[0] if rest else ()
         events = tuple(extra[0]) if kind == "entering" else ()
-        loop = extra[0] if extra and kind != "entering" else None
+        linearised = kind == "always" and bool(extra)
+        loop = extra[0] if extra and kind not in ("entering", "always") else None
         return ast.PropertyDecl(name, system, kind, predicate, within, options, self._s(meta),
-                                events, loop)
+                                events, loop, linearised)
 
     def hinf(self, meta, children):
         ref, disturbance, output, bound, *flag = children
@@ -457,7 +458,7 @@ class _ToAst(Transformer):
         return ast.CtlAtom(children[0], self._s(meta))
 
     def always(self, meta, children):
-        return ("always", children[0], None)
+        return ("always", children[0], None, *children[1:])
 
     def never(self, meta, children):
         return ("never", children[0], None)

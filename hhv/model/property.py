@@ -129,7 +129,9 @@ class Property:
     ``within`` (s) bounds ``eventually``; ``horizon`` and ``step`` (s) are
     analysis parameters, None when the spec leaves them to the tool.
     ``events`` are the events of ``entering ... requires``; ``loop`` is the closed
-    loop of ``hinf``, ``bounded`` and ``stable_switching``.
+    loop of ``hinf``, ``bounded`` and ``stable_switching``. ``linearised`` (always)
+    replaces the sines and cosines of the flows by their values at zero arguments,
+    the small-angle model: an approximation, named in the verdict.
     """
 
     name: str
@@ -143,6 +145,7 @@ class Property:
     span: Span
     events: tuple[str, ...] = ()
     loop: LoopQuery | None = None
+    linearised: bool = False  # always: analyse the small-angle model (a named approximation)
 
 
 def conjuncts(predicate) -> list:

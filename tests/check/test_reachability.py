@@ -151,3 +151,41 @@ def test_an_equality_is_never_proved_from_one_side(tmp_path):
     found = {r.property: r for r in check_file(path)}
     assert found["zero"].verdict is not Verdict.PROVED
     assert found["below"].verdict is Verdict.PROVED
+
+
+SMALL_ANGLE = """\
+automaton A {
+  state x;
+  state y [rad];
+  mode m { flow { der(x) = 1 - cos(y); der(y) = 0; } }
+  initial m { x in point(0); y in box(1.4, 1.5); }
+}
+automaton B {
+  mode n { }
+  initial n { }
+}
+system S = A || B;
+property exact on S: always A.x < 0.5 with { horizon = 2 [s]; step = 0.01 [s]; };
+property approximate on S: always A.x < 0.5 linearised
+    with { horizon = 2 [s]; step = 0.01 [s]; };
+property slow on S: always A.x < 2 with { horizon = 2 [s]; step = 0.01 [s]; };
+"""
+
+
+def test_the_enclosure_never_proves_what_only_the_small_angle_model_satisfies(tmp_path):
+    """x' = 1 - cos(y) with y near 1.45 rad: the small-angle model (cos = 1) keeps x at 0,
+    the true flow takes x past 0.5 within a second. Only the named approximation is
+    proved; the enclosure finds the violation by simulation, and proves a bound that
+    does hold (x <= 2 * (1 - cos 1.5) < 2 over 2 s)."""
+    path = tmp_path / "angle.hhv"
+    path.write_text(SMALL_ANGLE)
+    found = {r.property: r for r in check_file(path)}
+    approximate = found["approximate"]
+    assert approximate.verdict is Verdict.PROVED
+    assert "small-angle" in approximate.method and "approximation" in approximate.message
+    exact = found["exact"]
+    assert exact.verdict is Verdict.VIOLATED
+    assert exact.witness["value"] >= 0.5 and exact.witness["time_s"] < 1.0
+    slow = found["slow"]
+    assert slow.verdict is Verdict.PROVED and "assume-guarantee" in slow.message
+    assert 0 < slow.margin < 2 - 2 * (1 - np.cos(1.5)) + 1e-6
