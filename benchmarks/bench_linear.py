@@ -20,7 +20,8 @@ at the time steps, not a dense-time bound.
 With ``--corapy DIR`` (or CORAPY=DIR), DIR a CORApy tree (the folder holding
 cora_python/, e.g. ``git archive HEAD cora_python`` of Floriannue/CORApy; it is not on
 PyPI), CORApy's linearSys.reach also runs on helicopter28 and building48 (zonotopes,
-'standard', the same step, taylorTerms 4, zonotopeOrder 20), from a virtual environment
+'standard', the same step, taylorTerms 4, zonotopeOrder 20) and its verify on ISS
+(reachavoid:supportFunc, its own steps; a verdict, no bound), from a virtual environment
 the script creates (benchmarks/.corapy-venv, with the versions of CORApy's lock file),
 by benchmarks/peers/corapy_run.py with PYTHONPATH=DIR. Its time is the reach call's;
 its peak memory is tracemalloc's, as for hhv; its range is over the time-interval sets.
@@ -55,8 +56,10 @@ CORAPY_VENV = Path(__file__).resolve().parent / ".corapy-venv"
 #: without torch/onnx (only its neural-network part uses them).
 CORAPY_PACKAGES = ["numpy==2.3.1", "scipy==1.16.0", "cvxpy==1.6.6", "clarabel==0.11.1",
                    "matplotlib", "cvxopt", "ecos", "shapely", "sympy"]
-#: The instances CORApy runs (its reach keeps every set: ISS at step 0.002 does not fit).
+#: The instances CORApy's reach runs on. On ISS it runs its verify instead (CORApy-SF:
+#: reachavoid:supportFunc, its ARCH method, with its own steps), on |y3| <= limit.
 CORAPY_RUNS = ("helicopter28 x8", "building48 x25, T=1", "building48 x25, T=20")
+CORAPY_VERIFY = ("iss270 y3, T=20",)
 
 #: (name, model, scenario, horizon, step, output: ("x", index) or ("y", row), limit, algorithms)
 #: Hylaa runs each instance at the same step, except ISS: at 0.002 it takes more than ten
@@ -121,16 +124,17 @@ def corapy_python() -> Path:
     return python
 
 
-def run_corapy(python: Path, tree: Path, model, horizon, step, direction, repeat) -> dict:
+def run_corapy(python: Path, tree: Path, model, horizon, step, direction, limit, repeat,
+               verify=False) -> dict:
     with tempfile.TemporaryDirectory() as scratch:
         instance = Path(scratch) / "instance.npz"
         np.savez(instance, A=model.A, B=model.B, c=direction, x_low=model.x_low,
                  x_high=model.x_high, u_low=model.u_low, u_high=model.u_high, step=step,
-                 horizon=horizon)
+                 horizon=horizon, limit=np.nan if limit is None else limit)
         env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
         out = subprocess.run([str(python), str(Path(__file__).parent / "peers" / "corapy_run.py"),
-                              str(instance), "--repeat", str(repeat)], capture_output=True,
-                             text=True, timeout=1800, cwd=scratch, env=env)
+                              str(instance), "--repeat", str(repeat)] + ["--verify"] * verify,
+                             capture_output=True, text=True, timeout=1800, cwd=scratch, env=env)
     if out.returncode != 0:
         return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1][:80]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -187,9 +191,20 @@ def main() -> None:
                 answer = "error reachable" if found["error_reachable"] else "safe"
                 print(f"{name:24s} {label:9s} {peer_step:7.4f} {found['time_s']:9.3f} "
                       f"{'-':>8s}  {'(no bound; checks the limit)':28s} <= {limit:g}: {answer}")
+        if corapy is not None and name in CORAPY_VERIFY:
+            found = run_corapy(corapy, args.corapy.resolve(), model, horizon, step, direction,
+                               limit, args.repeat, verify=True)
+            if "error" in found:
+                print(f"{name:24s} {'CORApy-SF':9s} {'-':>7s} {'-':>9s} {'-':>8s}  "
+                      f"failed: {found['error']}")
+            else:
+                answer = "proved" if found["verified"] else "not proved"
+                print(f"{name:24s} {'CORApy-SF':9s} {'-':>7s} {found['time_s']:9.3f} "
+                      f"{found['peak_mb']:8.1f}  {'(no bound; checks |y| <= limit)':28s} "
+                      f"<= {limit:g}: {answer}")
         if corapy is not None and name in CORAPY_RUNS:
             found = run_corapy(corapy, args.corapy.resolve(), model, horizon, step, direction,
-                               args.repeat)
+                               limit, args.repeat)
             if "error" in found:
                 print(f"{name:24s} {'CORApy':9s} {step:7.4f} {'-':>9s} {'-':>8s}  "
                       f"failed: {found['error']}")

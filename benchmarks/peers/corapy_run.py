@@ -3,7 +3,7 @@
 Run by bench_linear.py in benchmarks/.corapy-venv, with PYTHONPATH set to a CORApy
 tree (the folder holding cora_python/; CORApy is not on PyPI):
 
-    python corapy_run.py INSTANCE.npz [--repeat N] [--states]
+    python corapy_run.py INSTANCE.npz [--repeat N] [--states | --verify]
 
 The .npz holds A, B, the output row c, the initial box (x_low, x_high), the input
 box (u_low, u_high), the step and the horizon. Zonotopes, linAlg 'standard' (Girard's
@@ -16,6 +16,10 @@ is the shortest of the N timed reach calls (the call only); peak_mb is the large
 allocation tracemalloc sees during one more reach call (as bench_linear.py measures
 hhv); rss_mb is this process's peak resident size, imports included; [low, high] is
 the range of c.x over all time-interval sets, i.e. over [0, T].
+
+With --verify it calls linearSys.verify (reachavoid:supportFunc, CORApy's ARCH ISS
+method, which picks its own steps) on |c.x| <= limit (the .npz's limit) instead, and
+prints {"time_s", "times_s", "peak_mb", "rss_mb", "verified"}.
 """
 
 import argparse
@@ -31,7 +35,9 @@ warnings.filterwarnings("ignore")
 
 from cora_python.contDynamics.linearSys import LinearSys  # noqa: E402
 from cora_python.contSet.interval import Interval  # noqa: E402
+from cora_python.contSet.polytope import Polytope  # noqa: E402
 from cora_python.contSet.zonotope import Zonotope  # noqa: E402
+from cora_python.specification.specification import Specification  # noqa: E402
 
 
 def setup(data, states: bool):
@@ -61,6 +67,17 @@ def reach(data, states: bool):
     return time.perf_counter() - start, R, c
 
 
+def verify(data):
+    """|c.x| <= limit: the unsafe sets are c.x <= -limit and c.x >= limit."""
+    system, params, _, _ = setup(data, False)
+    limit = float(data["limit"])
+    spec = Specification([Polytope(np.array([[1.0]]), np.array([[-limit]])),
+                          Polytope(np.array([[-1.0]]), np.array([[-limit]]))], "unsafeSet")
+    start = time.perf_counter()
+    verified = system.verify(params, {"verifyAlg": "reachavoid:supportFunc"}, spec)[0]
+    return time.perf_counter() - start, bool(verified)
+
+
 def output_range(R, c, states: bool) -> tuple[float, float]:
     low, high = np.inf, -np.inf
     for Z in R.timeInterval["set"]:
@@ -80,9 +97,23 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--states", action="store_true",
                         help="keep the state sets (C = I) instead of the output sets")
+    parser.add_argument("--verify", action="store_true",
+                        help="linearSys.verify of |c.x| <= limit instead of reach")
     args = parser.parse_args()
     data = dict(np.load(args.instance))
     times = []
+    if args.verify:
+        for _ in range(max(args.repeat, 1)):
+            elapsed, verified = verify(data)
+            times.append(elapsed)
+        tracemalloc.start()
+        verify(data)
+        peak = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(json.dumps({"time_s": min(times), "times_s": times, "peak_mb": peak,
+                          "rss_mb": rss, "verified": verified}))
+        return
     for _ in range(max(args.repeat, 1)):
         elapsed, R, c = reach(data, args.states)
         times.append(elapsed)
