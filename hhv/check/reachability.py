@@ -1,22 +1,28 @@
-"""``always P`` by hybrid reachability, for systems whose product is linear.
+"""``always P`` by hybrid reachability of a system's product.
 
 The collapsed product (hhv.compose) gives the modes and the edges (chains of
 product edges at one instant). When every mode's composed flow is affine in the
-states and the disturbances, and no signal input is left open, the product is a
-linear hybrid automaton for :func:`hhv.reach.hybrid.reach_hybrid`:
+states and the disturbances, or a polynomial in sines and cosines of states with
+affine coefficients (the paper's Omega(Theta)), and no signal input is left
+open, the product becomes linear hybrid automata for
+:func:`hhv.reach.hybrid.reach_hybrid`:
 
-* the flow of a mode is x' = A x + c + E w, with u = c + E w over the interval
-  hull of the disturbance bounds;
+* the flow of a mode is x' = A x + c + E w, with w over the interval hull of the
+  disturbance bounds (a zonotope: E w keeps its direction); sines and cosines are
+  enclosed by :mod:`hhv.reach.enclosure`, with assume-guarantee rounds on the
+  ranges the enclosure needs (:func:`_enclosed_reach`);
 * invariants and guards become half-spaces (strict inequalities by their
   closure); atoms that are not affine after substitution are left out, which
-  only enlarges the sets;
+  only enlarges the sets; the rows of the system's ``always`` properties are not
+  used as cuts (they are requirements, :func:`_reach`);
 * a chain's resets are composed, and the guards of its later steps are pulled
   back through the resets before them.
 
 ``always P`` is proved when every linear constraint of P (a conjunction) holds on
 every reachable set up to the property's horizon, and the search was complete
-(no jump bound cut it short). Anything else is unknown, with the reason; this
-analysis produces no violation yet (a simulation witness is future work).
+(no jump bound cut it short). It is violated when a simulated run of the model's
+own flows breaks it (:func:`_witness`). Anything else is unknown, with the reason.
+docs/reachability.md, section 4, is the description.
 """
 
 from __future__ import annotations
