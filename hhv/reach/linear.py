@@ -71,9 +71,11 @@ class Discretisation:
     Frehse et al. (SpaceEx, CAV 2011), which use |A| entrywise and stay small for
     stiff systems whose norm is large:
 
-        first = Phi2(|A|, delta) (|A^2 X0| + |A u_c| + |A U0|),
+        first = Phi2c (|A^2 X0| + |A u_c|) + Phi2(|A|, delta) |A U0|,
         step  = Phi2(|A|, delta) |A U0|,
         Phi2(M, delta) = sum_{i>=2} delta^i M^{i-2} / i!,
+        Phi2c = Phi2(|A|, delta) - (3/8) delta^2 I   (the first term at a quarter: the
+                distance of e^{At}x from the chord [x, Phi x] has max(l - l^2) = 1/4),
 
     with |.| over a set its largest absolute values (interval hull). Then
     Omega_0 = CH(X0, Phi X0 + drift + delta U0) + box(first) and V = drift + V0, with
@@ -121,8 +123,12 @@ class Discretisation:
         exponential = expm(integral)
         Phi, phi1 = exponential[:n, :n], exponential[:n, n:]
         varying = phi2 @ _largest(U0.linear_map(A))
-        constant = phi2 @ np.abs(A @ centre)
-        e_plus = phi2 @ _largest(X0.linear_map(A @ A))
+        # Off the chord between x and Phi x, the t^2 term of e^{At} x is off by at most
+        # max(l - l^2) = 1/4 of delta^2/2 (l = t/delta), and likewise for the constant
+        # input's path: Phi2's first term (delta^2/2 I) counts a quarter of itself there.
+        chord = phi2 - 0.375 * delta * delta * np.eye(n)
+        constant = chord @ np.abs(A @ centre)
+        e_plus = chord @ _largest(X0.linear_map(A @ A))
         box_first = e_plus + constant + varying
         first = np.minimum(np.full(n, alpha), np.where(np.isfinite(box_first), box_first,
                                                        np.inf))
