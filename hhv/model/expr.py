@@ -388,12 +388,10 @@ class Atom:
         return self.key < other.key
 
 
-Monomial = tuple  # a sorted tuple of Atoms; () is the constant monomial 1
-
-
 @dataclass(frozen=True, eq=False)
 class AtomPolynomial:
-    """``sum over monomials m of  m(atoms) * coefficient[m]``.
+    """``sum over monomials m of  m(atoms) * coefficient[m]``; a monomial is a sorted
+    tuple of :class:`Atom` s, () the constant monomial 1.
 
     A column expression's coefficients are :class:`AffineForm` s (affine in the
     variables); any other shape's are constant matrices. This is the form of
