@@ -269,7 +269,8 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step):
     for round_ in range(ROUNDS):
         linear = [m.linear(assumed.get(m.name) if round_ else None) for m in modes]
         flowpipe = reach_hybrid(linear, edges, initial, horizon, step, max_jumps=MAX_JUMPS)
-        probe = probe or flowpipe
+        if probe is None:
+            probe = flowpipe
         reached = flowpipe.modes_reached()
         found = {m.name: _ranges(flowpipe, m) for m in modes
                  if m.enclosure is not None and m.name in reached}
@@ -393,25 +394,9 @@ def check_always(model: Model, prop: Property) -> Result:
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
     flowpipe, rounds, why, probe, by_name, starts = outcome
-    enclosed = rounds > 0
-    if flowpipe is None or not _all_within(flowpipe, rows, prop.horizon):
-        guide = flowpipe if flowpipe is not None else probe
-        witness = _witness(guide, by_name, starts, linear, rows, prop.horizon)
-        if witness is not None:
-            return _result(model, prop, Verdict.VIOLATED, start,
-                           f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
-                           f"{witness['mode']} (value {witness['value']:.4g}, limit "
-                           f"{witness['limit']:.4g}): a simulation of the model's own "
-                           "(nonlinear) flows under the witness disturbance replays it",
-                           witness["limit"] - witness["value"], witness=witness)
-    if flowpipe is None:
-        return _result(model, prop, Verdict.UNKNOWN, start,
-                       f"the enclosure of the nonlinear terms did not close in {rounds} "
-                       f"assume-guarantee rounds: {why}. Smaller angle ranges (a smaller "
-                       "disturbance bound, or a heading hold) would help; no simulated "
-                       "witness of a violation was found")
     D = np.array([a for _atom, a, _limit in rows])
-    bounds, where = flowpipe.bounds(D, 0.0, prop.horizon)
+    guide = flowpipe if flowpipe is not None else probe
+    bounds, where = guide.bounds(D, 0.0, prop.horizon)
     report, worst = [], None
     for (atom, _a, limit), bound, at in zip(rows, bounds, where):
         margin = limit - float(bound)
@@ -425,77 +410,90 @@ def check_always(model: Model, prop: Property) -> Result:
         report.append(entry)
         if worst is None or margin < worst[1]["margin"]:
             worst = (atom.text, entry)
-    contacts = [{"mode": p.mode, "time_s": list(p.window(p.contact))}
-                for p in flowpipe.pieces if p.contact is not None]
-    certificate = {"pieces": len(flowpipe.pieces), "step_s": step,
-                   "modes_reached": sorted(flowpipe.modes_reached()),
-                   "constraints": report, "complete": flowpipe.complete,
-                   "invariant_contacts": contacts}
-    if enclosed:
-        certificate["enclosure_rounds"] = rounds
+    within = all(e["margin"] > 1e-9 * max(1.0, abs(e["limit"])) for e in report)
+    if flowpipe is not None and flowpipe.complete and within:
+        text, entry = worst
+        how = (f" (nonlinear terms enclosed, {rounds} assume-guarantee rounds)"
+               if rounds else "")
+        return _result(model, prop, Verdict.PROVED, start, f"every reachable set up to "
+                       f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
+                       f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
+                       _certificate(flowpipe, step, rounds, report))
+    witness = _witness(bounds, where, by_name, starts, linear, rows, prop.horizon)
+    if witness is not None:
+        return _result(model, prop, Verdict.VIOLATED, start,
+                       f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
+                       f"{witness['mode']} (value {witness['value']:.4g}, limit "
+                       f"{witness['limit']:.4g}): a simulation of the model's own "
+                       "(nonlinear) flows under the witness disturbance replays it",
+                       witness["limit"] - witness["value"], witness=witness)
+    if flowpipe is None:
+        return _result(model, prop, Verdict.UNKNOWN, start,
+                       f"the enclosure of the nonlinear terms did not close in {rounds} "
+                       f"assume-guarantee rounds: {why}. Smaller angle ranges (a smaller "
+                       "disturbance bound, or a heading hold) would help; no simulated "
+                       "witness of a violation was found")
+    certificate = _certificate(flowpipe, step, rounds, report)
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
     text, entry = worst
-    place = (f" in {entry['mode']}, {entry['time_in_mode_s'][0]:.4g}-"
-             f"{entry['time_in_mode_s'][1]:.4g} s after entering it"
-             if "mode" in entry else "")
-    if all(e["margin"] > 1e-9 * max(1.0, abs(e["limit"])) for e in report):
-        how = (f" (nonlinear terms enclosed, {rounds} assume-guarantee rounds)"
-               if enclosed else "")
-        return _result(model, prop, Verdict.PROVED, start, f"every reachable set up to "
-                       f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
-                       f"{entry['margin']:.4g} ({text}){place}", entry["margin"], certificate)
     return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
-                   f"reach {-entry['margin']:+.4g} beyond the limit{place}; a smaller step "
-                   "may help; no simulated witness of a violation was found", None,
+                   f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
+                   "step may help; no simulated witness of a violation was found", None,
                    certificate)
 
 
-def _all_within(flowpipe, rows, horizon) -> bool:
-    D = np.array([a for _atom, a, _limit in rows])
-    bounds, _ = flowpipe.bounds(D, 0.0, horizon)
-    return all(b < limit for b, (_atom, _a, limit) in zip(bounds, rows))
+def _place(entry: dict) -> str:
+    if "mode" not in entry:
+        return ""
+    low, high = entry["time_in_mode_s"]
+    return f" in {entry['mode']}, {low:.4g}-{high:.4g} s after entering it"
+
+
+def _certificate(flowpipe, step: float, rounds: int, report: list) -> dict:
+    certificate = {"pieces": len(flowpipe.pieces), "step_s": step,
+                   "modes_reached": sorted(flowpipe.modes_reached()),
+                   "constraints": report, "complete": flowpipe.complete,
+                   "invariant_contacts": [{"mode": p.mode, "time_s": list(p.window(p.contact))}
+                                          for p in flowpipe.pieces if p.contact is not None]}
+    if rounds:
+        certificate["enclosure_rounds"] = rounds
+    return certificate
 
 
 WITNESS_TOL = 1e-6
 """A simulated value must pass the limit by this much (relative to max(1, |limit|))."""
 
 
-def _witness(probe, by_name: dict, starts: dict, linear: "_Linearised", rows,
+def _witness(bounds, where, by_name: dict, starts: dict, linear: "_Linearised", rows,
              horizon: float):
     """A simulated run that breaks a row of the property, or None.
 
-    Guided by ``probe`` (the enclosed sets, or round 0's when the enclosure did not
-    close): for the row whose bound passes its limit
-    the most, the visit where it does is traced back through the jumps that
-    started it (each at its earliest time); the disturbance is bang-bang on
-    that visit, w = centre + radius sign(l' e^{A (T - s)} E) for the mode's
-    linear part (A, E) and the row's direction l, towards the time T of the
-    worst set, and at its centre before. The run is then simulated with the
-    model's exact flows (solve_ivp, DOP853, rtol 1e-10), its jumps checked
-    against their guards and every mode's invariant (requirement rows aside)
-    checked along the way. Only a simulated value past the limit counts.
+    Guided by the sets' ``bounds`` and ``where`` they are attained (the enclosed
+    sets, or round 0's when the enclosure did not close): for the row whose bound
+    passes its limit the most, the visit where it does is traced back through the
+    jumps that started it (each at its earliest time); the disturbance is
+    bang-bang on that visit (:func:`_bang_bang`, for the mode's linear part and
+    the row's direction, towards the time where the row can be largest) and at
+    its centre before. The run is then simulated with the model's exact flows
+    (solve_ivp, DOP853, rtol 1e-10), its jumps checked against their guards and
+    every mode's invariant (requirement rows aside) checked along the way. Only a
+    simulated value past the limit counts.
     """
-    if probe is None:
-        return None
-    D = np.array([a for _atom, a, _limit in rows])
-    bounds, where = probe.bounds(D, 0.0, horizon)
     excess = [(b - limit, i) for i, (b, (_atom, _a, limit)) in enumerate(zip(bounds, rows))
               if b >= limit and where[i] is not None]
-    for _excess, i in sorted(excess, reverse=True)[:1]:
-        found = _simulate(by_name, starts, linear, rows[i], where[i], horizon)
-        if found is not None:
-            return found
-    return None
+    if not excess:
+        return None
+    i = max(excess)[1]
+    return _simulate(by_name, starts, linear, rows[i], where[i][0], horizon)
 
 
-def _simulate(by_name, starts, linear, row, at, horizon):
+def _simulate(by_name, starts, linear, row, piece, horizon):
     from scipy.integrate import solve_ivp
     from scipy.optimize import brentq
 
     atom, a, limit = row
-    piece, k = at
     chain = [piece]
     while chain[0].origin is not None:
         chain.insert(0, chain[0].origin[0])
@@ -512,12 +510,13 @@ def _simulate(by_name, starts, linear, row, at, horizon):
         mode = by_name[visit.mode]
         t0 = entries[j]
         q = mode.U.G.shape[1]
+        H = np.array([h for h, _b in mode.invariant]).reshape(-1, linear.n)
+        slack = np.array([b + 1e-9 * max(1.0, abs(b)) for _h, b in mode.invariant])
         if j + 1 < len(chain):
             pieces = [(t0, entries[j + 1], np.zeros(q))]
         else:   # bang-bang towards the best target time, cell by cell, merged where equal
             span = min(entries[j] + (len(piece.sets) + 1) * max(piece.delta, dt), horizon) - t0
-            target, signs = _bang_bang(last, a, x, span, dt)
-            target += t0
+            signs = _bang_bang(last, a, x, span, dt)
             pieces = []
             for c in range(signs.shape[0]):
                 s0, s1 = t0 + c * dt, t0 + (c + 1) * dt
@@ -529,23 +528,21 @@ def _simulate(by_name, starts, linear, row, at, horizon):
             if not segments or np.any(segments[-1][1] != xi):
                 segments.append((s0, xi))
 
+            if s1 <= s0:
+                continue
+
             def rhs(_t, y, mode=mode, xi=xi):
                 value = mode.A @ y + mode.U.c + mode.U.G @ xi
                 if mode.enclosure is not None:
                     value = value + mode.enclosure.value(y)
                 return value
 
-            if s1 <= s0:
-                continue
             sol = solve_ivp(rhs, (s0, s1), x, method="DOP853", rtol=1e-10, atol=1e-12,
                             dense_output=True)
             if not sol.success:
                 return None
-            if mode.invariant:
-                H = np.array([h for h, _b in mode.invariant])
-                b = np.array([b for _h, b in mode.invariant])
-                if np.any(H @ sol.y > (b + 1e-9 * np.maximum(1.0, np.abs(b)))[:, None]):
-                    return None            # not a run of the model: an invariant fails
+            if np.any(H @ sol.y > slack[:, None]):
+                return None                # not a run of the model: an invariant fails
             values = a @ sol.y
             best = max(best, float(values.max()))
             over = np.flatnonzero(values >= limit + tol)
@@ -576,10 +573,11 @@ def _simulate(by_name, starts, linear, row, at, horizon):
                     "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
 
 
-def _bang_bang(mode: LinearMode, a: np.ndarray, x: np.ndarray, span: float, dt: float):
-    """(T, signs): for x' = A x + c + G xi from x, the time T in (0, span] (on the dt
-    grid) where a.x(T) can be largest with |xi| <= 1, and the bang-bang xi per cell
-    of dt that attains it (cells after T hold xi = 0)."""
+def _bang_bang(mode: LinearMode, a: np.ndarray, x: np.ndarray, span: float,
+               dt: float) -> np.ndarray:
+    """The bang-bang xi per cell of dt that makes a.x(T) largest, for x' = A x + c + G xi
+    from x with |xi| <= 1, at the time T in (0, span] (on the dt grid) where that is
+    largest; cells after T hold xi = 0."""
     from scipy.linalg import expm
 
     A, c, G = mode.A, mode.U.c, mode.U.G
@@ -603,7 +601,7 @@ def _bang_bang(mode: LinearMode, a: np.ndarray, x: np.ndarray, span: float, dt: 
     for cell in range(K - 1, -1, -1):  # the cell K-1-k sees a Phi^k Gamma
         signs[cell] = np.where(row @ Gamma >= 0, 1.0, -1.0)
         row = row @ Phi
-    return K * dt, signs
+    return signs
 
 
 def _row_key(a: np.ndarray, b: float) -> bytes:

@@ -54,7 +54,8 @@ class Form:
 
     @property
     def key(self) -> bytes:
-        return np.round(np.append(self.a, self.b), 12).tobytes()
+        """Exact: forms that differ in any bit keep their own ranges."""
+        return np.append(self.a, self.b).tobytes()
 
 
 def normalised(a: np.ndarray, b: float) -> tuple[Form, float] | None:
@@ -69,8 +70,8 @@ def normalised(a: np.ndarray, b: float) -> tuple[Form, float] | None:
 
 
 def _scaled_interval(bounds: tuple[float, float], s: float):
-    low, high = bounds
-    return iv.mpf([s * low, s * high]) if s > 0 else iv.mpf([s * high, s * low])
+    """s [low, high], rounded outwards."""
+    return iv.mpf([bounds[0], bounds[1]]) * iv.mpf(s)
 
 
 class FlowEnclosure:
@@ -131,12 +132,16 @@ class FlowEnclosure:
 
     def _argument_range(self, atom: Atom, ranges) -> tuple[float, float]:
         form, s = self.arguments[atom]
-        low, high = ranges[form.key]
-        return (s * low, s * high) if s > 0 else (s * high, s * low)
+        scaled = _scaled_interval(ranges[form.key], s)
+        return float(scaled.a), float(scaled.b)
 
     def widest_argument(self, ranges) -> tuple[str, tuple[float, float]]:
         """The atom argument with the widest range: (its text, its range)."""
-        atom = max(self.arguments, key=lambda a: np.subtract(*self._argument_range(a, ranges)[::-1]))
+        def width(a: Atom) -> float:
+            low, high = self._argument_range(a, ranges)
+            return high - low
+
+        atom = max(self.arguments, key=width)
         names = [f"{name}[{i}]" for name, dim in self.layout.items() for i in range(dim)]
         form, s = self.arguments[atom]
         text = " + ".join(f"{s * form.a[i]:.3g} {names[i]}" for i in np.flatnonzero(form.a))

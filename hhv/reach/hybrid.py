@@ -133,12 +133,18 @@ class HybridFlowpipe:
         return {p.mode for p in self.pieces if p.sets}
 
 
-def _cut(region: Zonotope, halfspaces) -> Zonotope | None:
-    """The zonotope cut by each half-space that it crosses (None if one excludes it)."""
-    if not halfspaces:
+def _rows(halfspaces, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The half-spaces a.x <= b as the matrix of the a's and the vector of the b's."""
+    H = np.array([a for a, _b in halfspaces], dtype=float).reshape(-1, n)
+    return H, np.array([b for _a, b in halfspaces], dtype=float)
+
+
+def _cut(region: Zonotope, rows) -> Zonotope | None:
+    """The zonotope cut by each half-space of ``rows`` (:func:`_rows`) that it crosses
+    (None if one excludes it); the same object when it crosses none."""
+    H, b = rows
+    if not b.size:
         return region
-    H = np.array([a for a, _b in halfspaces], dtype=float)
-    b = np.array([b for _a, b in halfspaces], dtype=float)
     spread = np.abs(H @ region.G).sum(axis=1)
     centre = H @ region.c
     if np.any(centre - spread > b):
@@ -148,15 +154,6 @@ def _cut(region: Zonotope, halfspaces) -> Zonotope | None:
         if region is None:
             return None
     return region
-
-
-def _outside(region: Zonotope, halfspaces) -> bool:
-    """Whether the whole set violates some half-space (min of a.x above b)."""
-    if not halfspaces:
-        return False
-    H = np.array([a for a, _b in halfspaces], dtype=float)
-    b = np.array([b for _a, b in halfspaces], dtype=float)
-    return bool(np.any(H @ region.c - np.abs(H @ region.G).sum(axis=1) > b))
 
 
 def _clock(a, A: np.ndarray, start: Zonotope, U: Zonotope) -> tuple[float, float] | None:
@@ -246,7 +243,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         if t_on > _TIME_TOL * max(1.0, horizon):
             return None, [], ""       # the invariant does not hold at the start
         duration = min(duration, t_off)
-    start = _cut(start, [(a, b) for a, b, _ in others])
+    n = mode.A.shape[0]
+    invariant = _rows(mode.invariant, n)
+    start = _cut(start, _rows([(a, b) for a, b, _ in others], n))
     if start is None:
         return None, [], ""
     start = start.reduce(START_ORDER)
@@ -264,9 +263,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         kept: list[Zonotope] = []
         contact = None
         for region in flowpipe.sets:
-            if _outside(region, mode.invariant):
-                break
-            cut = _cut(region, mode.invariant)
+            cut = _cut(region, invariant)   # None when wholly outside: all have left
             if cut is None:
                 break
             if cut is not region and contact is None:
@@ -289,12 +286,14 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         instant = t_off - t_on <= _TIME_TOL * max(1.0, t_off)
         if instant and abs(t_on - duration) <= _TIME_TOL * max(1.0, duration) \
                 and end is not None:
-            region = _cut(end, [(a, b) for a, b, _ in others] + list(mode.invariant))
+            region = _cut(end, _rows([(a, b) for a, b, _ in others] + list(mode.invariant),
+                                     n))
             if region is None:
                 continue
             regions, first, last = [region], low + duration, high + duration
         else:
-            hits = [(k, g) for k, g in ((k, _cut(region, edge.guard))
+            guard = _rows(edge.guard, n)
+            hits = [(k, g) for k, g in ((k, _cut(region, guard))
                                         for k, region in enumerate(piece.sets))
                     if g is not None]
             if not hits:

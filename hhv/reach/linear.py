@@ -140,8 +140,6 @@ class Discretisation:
         inputs = None
         if Z0 is not None and delta * _norm(A) <= 0.5 * MAX_SUBSTEPS:
             inputs = _moments(A, Z0.G, delta)
-            if inputs.G.size > MOMENT_BUDGET:
-                inputs = None
         return Discretisation(delta, Phi, phi1 @ centre, U0, first, step, inputs)
 
 
@@ -152,11 +150,11 @@ MAX_SUBSTEPS = 20
 stays small where the sub-steps of the moments would be many."""
 MOMENT_BUDGET = 100_000
 """Entries of V0's generator matrix above which delta U0 + box(step) is kept, for speed:
-each step costs a product with it per direction (ISS, 270 states: 155,000 entries, five
+each step costs a product with it per direction (ISS, 270 states: 364,500 entries, five
 times slower for a bound 5 % tighter)."""
 
 
-def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope:
+def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope | None:
     """A zonotope containing int_0^delta e^{A r} u(r) dr for every measurable u with
     values in the zonotope <0, G> (the varying input U0).
 
@@ -168,6 +166,7 @@ def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope:
     Taylor terms of CORA's linear reachability (Althoff, PhD thesis 2010, sec. 3.2).
     The step is the sum of its sub-steps, e^{A j h} V_h for j < s. The result is
     reduced to MOMENT_ORDER generators per dimension (Girard), which encloses it.
+    None when its generator matrix would exceed MOMENT_BUDGET entries.
     """
     n = A.shape[0]
     if G.shape[1] == 0 or not np.any(G):
@@ -181,6 +180,9 @@ def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope:
         if tail <= 1e-10:
             break
         eta += 1
+    count = subs * ((eta + 1) * G.shape[1] + n)
+    if n * min(count, int(np.floor(MOMENT_ORDER * n))) > MOMENT_BUDGET:
+        return None
     parts, term = [], G.astype(float)
     for i in range(eta + 1):
         parts.append(term * (h ** (i + 1) / math.factorial(i + 1)))

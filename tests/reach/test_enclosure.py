@@ -40,9 +40,25 @@ def test_the_remainder_box_contains_every_remainder(mission_product):
     nonlinear terms minus the linear part lie in the remainder box."""
     linear, product = mission_product
     mode = ("PathZ_s", "PathZ_p", "pc")
-    _A, _U, enclosure = linear.flow(mode)
+    A, U, enclosure = linear.flow(mode)
     rng = np.random.default_rng(2)
     n = linear.n
+    flows = composed_flows(linear.system, mode)
+
+    def exact(x):   # the spec's flow at x, each disturbance at the centre of its bound
+        values, start = {}, 0
+        for name, dim in linear.states.items():
+            values[name] = x[start:start + dim].reshape(-1, 1)
+            start += dim
+        for name, (_dim, bound) in linear.disturbances.items():
+            values[name] = bound.interval_hull().center.reshape(-1, 1)
+        out, start = np.zeros(n), 0
+        for name, dim in linear.states.items():
+            if name in flows:
+                out[start:start + dim] = evaluate(flows[name], values)[:, 0]
+            start += dim
+        return out
+
     centre_state = np.zeros(n)
     spread = np.full(n, 0.3)
     # ranges of every form over the box centre +- spread (by interval bounds of a.x + b)
@@ -54,6 +70,8 @@ def test_the_remainder_box_contains_every_remainder(mission_product):
     low, high = enclosure.remainder(n, centre, ranges)
     for _ in range(500):
         x = centre_state + spread * rng.uniform(-1, 1, n)
+        # the enclosed terms plus the affine part are the spec's flow (evaluate())
+        assert np.allclose(A @ x + U.c + enclosure.value(x), exact(x), atol=1e-12)
         r = enclosure.value(x) - (A_lin @ x + c_lin)
         assert np.all(r >= low - 1e-12) and np.all(r <= high + 1e-12)
     # and the box is not vacuous: it is small for small angles
