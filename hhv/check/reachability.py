@@ -190,6 +190,11 @@ def _mode_name(mode) -> str:
 
 ROUNDS = 8
 """Rounds of the assume-guarantee iteration for flows with nonlinear atoms."""
+MAX_GROWTH = 10.0
+"""A round whose widest range is this many times wider than its assumption ends the
+iteration (unknown), as do two rounds in a row that more than double it: the
+remainder then feeds the ranges faster than they settle. The rule saves time; it can
+turn a proof that later rounds might find into unknown, never the other way."""
 
 
 @dataclass
@@ -281,8 +286,9 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step):
             return flowpipe, round_ + 1, "", probe
         if round_:
             growth.append(max(_growth(r, assumed.get(name)) for name, r in found.items()))
-            if len(growth) >= 2 and growth[-1] > 2 and growth[-2] > 2:
-                break                       # the ranges more than double every round
+            if growth[-1] > MAX_GROWTH or (len(growth) >= 2 and growth[-1] > 2
+                                           and growth[-2] > 2):
+                break                       # the ranges grow faster than they settle
         assumed = {name: _widened(assumed.get(name), r) for name, r in found.items()}
     widest = max(((m, *m.enclosure.widest_argument(found[m.name])) for m in modes
                   if m.name in found), key=lambda t: t[2][1] - t[2][0])

@@ -30,11 +30,14 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import cvxpy as cp
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 from scipy.optimize import minimize_scalar
+
+if TYPE_CHECKING:        # cvxpy takes about 1 s to import: only the solvers load it
+    import cvxpy as cp
 
 SOLVER = "CLARABEL"
 EPS = np.finfo(float).eps
@@ -95,6 +98,8 @@ def positive_definite(P: np.ndarray) -> bool:
 
 
 def _solve(problem: cp.Problem) -> tuple[str, float]:
+    import cvxpy as cp
+
     start = time.perf_counter()
     try:
         with warnings.catch_warnings():
@@ -107,6 +112,8 @@ def _solve(problem: cp.Problem) -> tuple[str, float]:
 
 def bounded_real(A, B, C, D, gamma: float) -> Certificate:
     """A certificate P of ||G||_inf < gamma (bounded real lemma), checked in numpy."""
+    import cvxpy as cp
+
     A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (A, B, C, D))
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     P = cp.Variable((n, n), symmetric=True)
@@ -163,6 +170,8 @@ def invariant_ellipsoid(A, E, half_widths, directions, limits, x0=None,
     sqrt(a_k'Q a_k) <= sqrt(t) l_k. alpha is chosen by a bounded scalar search on
     log(alpha) over (0, 2 min |Re eig A|), one SDP per trial.
     """
+    import cvxpy as cp
+
     A, E = np.atleast_2d(np.asarray(A, dtype=float)), np.atleast_2d(np.asarray(E, dtype=float))
     h = np.asarray(half_widths, dtype=float).reshape(-1)
     a = np.atleast_2d(np.asarray(directions, dtype=float))
@@ -254,6 +263,8 @@ def _check_ellipsoid(A, E, h, a, limits, x0, alpha, Q, lam, status, elapsed, sol
 
 def common_lyapunov(matrices: list[np.ndarray]) -> Certificate:
     """P > 0 with A_i'P + PA_i < 0 for every A_i (P >= I, smallest trace)."""
+    import cvxpy as cp
+
     n = matrices[0].shape[0]
     P = cp.Variable((n, n), symmetric=True)
     # a decay margin relative to P, so that the scaled numpy check has room

@@ -95,20 +95,39 @@ class FlowEnclosure:
                 if monomial:
                     self.rows.append((offset, monomial, coefficient))
         try:
-            self._matrices = {id(c): c.matrix(layout) for _o, _m, c in self.rows}
+            matrices = [c.matrix(layout) for _o, _m, c in self.rows]
         except KeyError as name:
             raise NotEnclosable(f"{name} is not a state") from None
+        # value() in a few array operations: the atoms' arguments as one matrix, each
+        # row of a coefficient l_m stacked with the index of its monomial's atoms
+        # (padded with a constant 1) and the state it adds to
+        atoms = list(self.arguments)
+        index = {a: i for i, a in enumerate(atoms)}
+        n = sum(layout.values())
+        self._argument = np.array([s * f.a for f, s in self.arguments.values()]).reshape(-1, n)
+        self._offset = np.array([s * f.b for f, s in self.arguments.values()])
+        self._functions = [(name, np.array([i for i, a in enumerate(atoms)
+                                            if a.function == name]))
+                           for name in sorted({a.function for a in atoms})]
+        degree = max((len(m) for _o, m, _c in self.rows), default=0)
+        self._monomials = np.array([[index[a] for a in m] + [len(atoms)] * (degree - len(m))
+                                    for _o, m, c in self.rows for _ in range(c.rows)],
+                                   dtype=int).reshape(-1, degree)
+        self._coefficients = (np.vstack(matrices) if matrices else np.zeros((0, n)))
+        self._constants = np.concatenate([c.constant[:, 0] for _o, _m, c in self.rows]
+                                         or [np.zeros(0)])
+        self._targets = np.concatenate([np.arange(o, o + c.rows) for o, _m, c in self.rows]
+                                       or [np.zeros(0, dtype=int)])
 
     def value(self, x: np.ndarray) -> np.ndarray:
         """The exact value of the enclosed terms at the stacked state x (simulation)."""
+        arguments = self._argument @ x + self._offset
+        atoms = np.ones(arguments.size + 1)
+        for name, where in self._functions:
+            atoms[where] = _POINT[name](arguments[where])
+        factors = atoms[self._monomials].prod(axis=1)
         total = np.zeros(x.shape[0])
-        atoms = {a: float(_POINT[a.function](s * (form.a @ x + form.b)))
-                 for a, (form, s) in self.arguments.items()}
-        for offset, monomial, coefficient in self.rows:
-            factor = float(np.prod([atoms[a] for a in monomial]))
-            rows = slice(offset, offset + coefficient.rows)
-            total[rows] += factor * (self._matrices[id(coefficient)] @ x
-                                     + coefficient.constant[:, 0])
+        np.add.at(total, self._targets, factors * (self._coefficients @ x + self._constants))
         return total
 
     def _form(self, affine: AffineForm, row: int) -> tuple[Form, float] | None:

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from hhv.sets import ConvexSet, Zonotope, to_zonotope
+from hhv.sets import ConvexSet, Point, Zonotope, to_zonotope
 
 
 def _norm(matrix: np.ndarray) -> float:
@@ -90,6 +90,7 @@ class Discretisation:
     first: np.ndarray
     step: np.ndarray
     inputs: Zonotope | None = None
+    first_centre: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def input_support(self, direction: np.ndarray) -> float:
         """rho(l, V - drift): the varying input's effect over one step."""
@@ -106,11 +107,11 @@ class Discretisation:
         a = _norm(A)
         # e^{da} - 1 - da, without cancellation (infinite where it overflows)
         growth = math.expm1(delta * a) - delta * a if delta * a < 700 else math.inf
-        if a == 0:
-            alpha = beta = 0.0
-        else:
+        alpha = beta = 0.0
+        if a > 0:
             alpha = growth * (_sup_norm(X0) + _sup_norm(U) / a)
-            beta = growth * _sup_norm(U0) / a
+            if _sup_norm(U0) > 0:
+                beta = growth * _sup_norm(U0) / a
         block = np.zeros((3 * n, 3 * n))
         block[:n, :n] = np.abs(A) * delta
         block[:n, n:2 * n] = np.eye(n) * delta
@@ -122,17 +123,27 @@ class Discretisation:
         integral[:n, n:] = np.eye(n) * delta
         exponential = expm(integral)
         Phi, phi1 = exponential[:n, :n], exponential[:n, n:]
-        varying = phi2 @ _largest(U0.linear_map(A))
-        # Off the chord between x and Phi x, the t^2 term of e^{At} x is off by at most
-        # max(l - l^2) = 1/4 of delta^2/2 (l = t/delta), and likewise for the constant
-        # input's path: Phi2's first term (delta^2/2 I) counts a quarter of itself there.
+        varying = _apply(phi2, _largest(U0.linear_map(A)))
+        # Off the chord between x and Phi x, the distance of x(t) is the series
+        # sum_{i>=2} delta^i/i! (l^i - l) A^(i-1) (A x + u_c) (l = t/delta): it depends on
+        # the vector field at x, not on x itself. Its t^2 term is off by at most
+        # max(l - l^2) = 1/4 of delta^2/2: Phi2's first term counts a quarter there.
         chord = phi2 - 0.375 * delta * delta * np.eye(n)
-        constant = chord @ np.abs(A @ centre)
-        e_plus = chord @ _largest(X0.linear_map(A @ A))
-        box_first = e_plus + constant + varying
-        first = np.minimum(np.full(n, alpha), np.where(np.isfinite(box_first), box_first,
-                                                       np.inf))
-        step = np.minimum(np.full(n, beta), np.where(np.isfinite(varying), varying, np.inf))
+        field_set = X0.linear_map(A).minkowski_sum(Point(centre))
+        first = np.minimum(alpha, _apply(chord, _largest(field_set.linear_map(A))) + varying)
+        step = np.minimum(beta, varying)
+        low, high = -first, first
+        if delta * a > 1:
+            # stiff step: the sampled flow bounds the chord's distance, and the input's
+            # effect int e^{As} u0 lies in [-W|U0|, W|U0|]; measured from the mean of u0
+            # over the step (the reference of the boxes above) it is W|U0| + delta |U0| off
+            sampled_low, sampled_high, W = _sampled_chord(A, centre, delta, X0)
+            measured = W @ _largest(U0) + delta * _largest(U0)
+            varying = np.minimum(varying, measured)
+            step = np.minimum(step, measured)
+            low = np.maximum(low, sampled_low - varying)
+            high = np.minimum(high, sampled_high + varying)
+        first_centre, first = (low + high) / 2, np.maximum(high - low, 0.0) / 2
         if not (np.all(np.isfinite(first)) and np.all(np.isfinite(step))):
             raise ValueError(f"the discretisation error is not finite at delta = {delta}: "
                              "take a smaller step")
@@ -140,7 +151,8 @@ class Discretisation:
         inputs = None
         if Z0 is not None and delta * _norm(A) <= 0.5 * MAX_SUBSTEPS:
             inputs = _moments(A, Z0.G, delta)
-        return Discretisation(delta, Phi, phi1 @ centre, U0, first, step, inputs)
+        return Discretisation(delta, Phi, phi1 @ centre, U0, first, step, inputs,
+                              first_centre)
 
 
 MOMENT_ORDER = 5.0
@@ -196,6 +208,87 @@ def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope | None:
         blocks.append(moved)
         moved = E @ moved
     return Zonotope(np.zeros(n), np.hstack(blocks)).reduce(MOMENT_ORDER)
+
+
+EXACT_CHORD_BUDGET = 2_000_000
+"""Up to this many (samples x states x generators), the chord's distance is bounded
+sample by sample on the zonotope X0 itself; above, through the interval matrix of M."""
+CHORD_SAMPLE = 0.01
+"""The sampled chord error (:func:`_sampled_chord`) takes sub-intervals h with
+h rho(|A|) <= CHORD_SAMPLE, up to MAX_CHORD_SAMPLES of them: its slack over a
+sub-interval is about h rho(|A|) |e^{At} x| (sound for any h; only its size changes)."""
+MAX_CHORD_SAMPLES = 5000
+
+
+def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
+                   X0: ConvexSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A box [low, high] containing x(t) - ((1 - l) x0 + l (Phi x0 + Phi1 u)), l = t/delta,
+    for every x0 in X0 and t in [0, delta], where x' = A x + u (u constant).
+
+    With the affine flow written as x~' = A~ x~ (x~ = (x, 1), A~ = [[A, u], [0, 0]]), the
+    distance is M(t) x~0 with M(t) = e^{A~t} - I - (t/delta)(Phi~ - I). On a grid
+    t_j = j h, M(t_j + s) = M(t_j) + e^{A~t_j}(e^{A~s} - I) - (s/delta)(Phi~ - I) for
+    s in [0, h], and |e^{A~s} - I| <= e^{|A~|h} - I entrywise. So every M(t) lies in the
+    interval matrix [Mlo, Mhi] of the entrywise hulls over the grid, widened by
+    |e^{A~t_j}| (e^{|A~|h} - I), and the distance lies in the interval hull of
+    mid X~0 + rad |X~0|. Unlike the power series of the Phi2 box, this uses the flow
+    itself, so it stays of the size of |x| on stiff steps, where delta rho(|A|) >> 1
+    and the series' terms are large and cancel (the 28-state helicopter at a step of
+    0.1 s: rho(|A|) delta = 10).
+
+    Also W >= int_0^delta |e^{As}| ds entrywise (the sum over the grid of
+    h |e^{A t_j}| e^{|A| h}), so that int_0^delta e^{As} u(s) ds lies in [-W|U|, W|U|].
+    """
+    n = A.shape[0]
+    At = np.zeros((n + 1, n + 1))
+    At[:n, :n], At[:n, n] = A, u
+    magnitude = np.abs(At)
+    rho = float(np.max(np.abs(np.linalg.eigvals(magnitude))))
+    samples = min(MAX_CHORD_SAMPLES, max(1, int(math.ceil(delta * rho / CHORD_SAMPLE))))
+    h = delta / samples
+    E = expm(At * h)
+    spread = expm(magnitude * h) - np.eye(n + 1)
+    jump = expm(At * delta)[:n] - np.eye(n + 1)[:n]
+    growth = spread[:n, :n] + np.eye(n)          # e^{|A| h}
+    size = np.concatenate([_largest(X0), [1.0]])  # |X~0|
+    Z = to_zonotope(X0)
+    exact = Z is not None and samples * n * (Z.G.shape[1] + 1) <= EXACT_CHORD_BUDGET
+    if exact:
+        c, G = np.append(Z.c, 1.0), np.vstack([Z.G, np.zeros((1, Z.G.shape[1]))])
+    flow = np.eye(n + 1)
+    low, high = np.zeros(n), np.zeros(n)
+    Mlo, Mhi = np.zeros((n, n + 1)), np.zeros((n, n + 1))
+    W = np.zeros((n, n))
+    for j in range(samples):
+        M = flow[:n] - np.eye(n + 1)[:n] - (j * h / delta) * jump
+        ahead = M - (h / delta) * jump
+        magnitude_j = np.abs(flow[:n])
+        slack = magnitude_j @ spread
+        if exact:
+            for N in (M, ahead):
+                spread_j = np.abs(N @ G).sum(axis=1) + slack @ size
+                low = np.minimum(low, N @ c - spread_j)
+                high = np.maximum(high, N @ c + spread_j)
+        else:
+            Mlo = np.minimum(Mlo, np.minimum(M, ahead) - slack)
+            Mhi = np.maximum(Mhi, np.maximum(M, ahead) + slack)
+        W += h * magnitude_j[:, :n] @ growth
+        flow = flow @ E
+    if exact:
+        return low, high, W
+    mid, rad = (Mlo + Mhi) / 2, (Mhi - Mlo) / 2
+    image = X0.linear_map(mid[:, :n]).interval_hull()
+    radius = rad @ size
+    return image.low + mid[:, n] - radius, image.high + mid[:, n] + radius, W
+
+
+def _apply(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M v for v >= 0, where M may hold infinities: the columns with v_j = 0 are left out
+    (an overflowed series times nothing adds nothing)."""
+    used = v > 0
+    with np.errstate(invalid="ignore"):
+        result = M[:, used] @ v[used]
+    return np.where(np.isnan(result), np.inf, result)
 
 
 def _largest(region: ConvexSet) -> np.ndarray:
@@ -263,7 +356,7 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
             drift = float(ell @ disc.drift)
             hull_input = drift + delta * U0.support_function(ell)
             omega0 = max(X0.support_function(ell), X0.support_function(moved) + hull_input) \
-                + float(np.abs(ell) @ disc.first)
+                + float(ell @ disc.first_centre + np.abs(ell) @ disc.first)
             values[k] = omega0 + inputs
             # the input term picked up between step k and k+1: rho(Phi'^k d, V)
             inputs += drift + disc.input_support(ell)
@@ -305,7 +398,7 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     else:
         V = Zonotope(disc.drift, np.hstack([delta * ZU.G, np.diag(disc.step)]))
     hull = _first_hull(Z0, disc.Phi, Zonotope(disc.drift, delta * ZU.G))
-    omega0 = Zonotope(hull.c, np.hstack([hull.G, np.diag(disc.first)]))
+    omega0 = Zonotope(hull.c + disc.first_centre, np.hstack([hull.G, np.diag(disc.first)]))
     n = A.shape[0]
     sets: list[Zonotope] = []
     homogeneous = omega0

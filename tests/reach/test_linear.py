@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hhv.reach.linear import Discretisation, reach_support, reach_zonotope
+from hhv.reach.linear import Discretisation, _sampled_chord, reach_support, reach_zonotope
 from hhv.sets import Box, Point
 
 ALGORITHMS = (reach_zonotope, reach_support)
@@ -141,3 +141,49 @@ def test_random_simulations_stay_inside_the_flowpipes():
                 for d in directions:
                     assert d @ x <= supports.support(d)[k] + 1e-7
                     assert d @ x <= zonotopes.support(d)[k] + 1e-7
+
+
+def _stiff_system(rng):
+    """A stable A with eigenvalues from -0.3 to about -100 in a random basis, so that a
+    step of 0.1 s has delta rho(|A|) near 10: the Phi2 series of the first set explodes."""
+    n = int(rng.integers(2, 9))
+    basis = np.eye(n) + 0.5 * rng.normal(size=(n, n)) / np.sqrt(n)
+    rates = -np.sort(rng.uniform(0.3, 100.0, n))
+    rates[0] = -100.0
+    A = basis @ np.diag(rates) @ np.linalg.inv(basis)
+    c0, r0 = rng.normal(size=n), rng.uniform(0.0, 0.5, n)
+    cu, ru = rng.normal(size=n), rng.uniform(0.0, 0.3, n)
+    return A, Box(c0 - r0, c0 + r0), Box(cu - ru, cu + ru), rng.normal(size=n)
+
+
+def test_sampled_chord_contains_the_distance_from_the_chord():
+    """x(t) - ((1 - l) x0 + l (Phi x0 + Phi1 u)) for random x0 in X0 and t on a fine grid
+    (exact matrix exponentials) lies in the box of _sampled_chord."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        A, X0, U, _d = _stiff_system(rng)
+        n, delta, u = A.shape[0], 0.1, U.center
+        low, high, _W = _sampled_chord(A, u, delta, X0)
+        block = np.zeros((n + 1, n + 1))
+        block[:n, :n], block[:n, n] = A, u
+        end = expm(block * delta)
+        for _run in range(20):
+            x0 = np.append(rng.uniform(X0.low, X0.high), 1.0)
+            chord_end = end @ x0
+            for t in np.linspace(0, delta, 201):
+                distance = (expm(block * t) @ x0 - (x0 + t / delta * (chord_end - x0)))[:n]
+                assert np.all(distance >= low - 1e-9) and np.all(distance <= high + 1e-9)
+
+
+def test_stiff_steps_stay_sound_and_useful():
+    """At delta rho(|A|) near 10 the bounds stay above the true supremum and within the
+    size of the reachable set (the Phi2 box alone gave bounds of 1e3 to 1e29 on these)."""
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        A, X0, U, direction = _stiff_system(rng)
+        horizon, delta = 3.0, 0.1
+        truth = _true_supremum(A, X0, U, direction, horizon, grid=30000)
+        scale = abs(truth) + X0.support_function(direction) + X0.support_function(-direction)
+        for bound in (reach_support(A, X0, U, delta, 30).bound(direction),
+                      reach_zonotope(A, X0, U, delta, 30, keep_sets=False).bound(direction)):
+            assert truth - 1e-9 * scale <= bound <= truth + 3 * scale
