@@ -189,3 +189,95 @@ def test_the_enclosure_never_proves_what_only_the_small_angle_model_satisfies(tm
     slow = found["slow"]
     assert slow.verdict is Verdict.PROVED and "assume-guarantee" in slow.message
     assert 0 < slow.margin < 2 - 2 * (1 - np.cos(1.5)) + 1e-6
+
+
+HOVER = """\
+import "regulation.hhv";
+automaton Hold {
+  output signal r[4];
+  output event cmd_r : {cmd_p, cmd_v};
+  mode go { output { r = zeros(4, 1); } }
+  initial go { }
+}
+system Hover = Hold || Regulation {
+  connect Hold.cmd_r -> Regulation.cmd { cmd_p -> cmd_P; cmd_v -> cmd_V; }
+}
+property drift on Hover:
+    always abs(Regulation.x_out.x) < 100 [m] and abs(Regulation.x_out.y) < 100 [m]
+    with { horizon = 6 [s]; step = 0.02 [s]; };
+"""
+#: Initial states of the hover test: flying forward at 1.5-2 m/s with a heading of 1-1.3 rad,
+#: so that the small-angle model (x' = Vx) sends the helicopter the wrong way.
+HOVER_INIT = """\
+  initial vc {
+    x_in in box([1.5; -0.2; -0.05; -0.05; -0.05; -0.05; -0.02; -0.02; -0.2; -0.05; -0.05],
+                [2.0; 0.2; 0.05; 0.05; 0.05; 0.05; 0.02; 0.02; 0.2; 0.05; 0.05]);
+    x_out in box([-1; -1; -1; 1.0], [1; 1; 1; 1.3]);
+  }
+"""
+
+
+def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir):
+    """Hover in vc, where x_out' = Omega'(Theta) C x_in moves the position through sines and
+    cosines of the heading (1-1.3 rad at the start, drifting under the wind): the
+    enclosure closes, and runs of the spec's own flows (evaluate(), solve_ivp) from random
+    initial states in the initial set, under random piecewise-constant wind in its box,
+    stay inside the computed sets (membership in a zonotope of their time interval) and
+    below the flowpipe's bounds in random directions."""
+    import re
+
+    from hhv.check.reachability import _Linearised, _reach
+    from hhv.compose.product import composed_flows
+    from hhv.lang.loader import load
+    from hhv.model.expr import evaluate
+
+    for name in ("plant.hhv", "plant.toml"):
+        (tmp_path / name).write_text((specs_dir / name).read_text())
+    regulation = (specs_dir / "regulation.hhv").read_text()
+    regulation = re.sub(r"  initial start \{.*?\n  \}\n", HOVER_INIT, regulation, flags=re.S)
+    (tmp_path / "regulation.hhv").write_text(regulation)
+    (tmp_path / "hover.hhv").write_text(HOVER)
+    model = load(tmp_path / "hover.hhv")
+    prop = model.properties[0]
+    linear = _Linearised(model, prop)
+    flowpipe, rounds, why, _probe, _modes, starts = _reach(model, linear, prop.horizon,
+                                                           prop.step)
+    assert flowpipe is not None and rounds >= 2, why       # the enclosure closed
+    (piece,) = flowpipe.pieces
+    system = model.system("Hover")
+    flows = composed_flows(system, ("go", "vc"))
+    layout = list(linear.states.items())
+    wind = {f"{c.name}.{d.name}": d.bound.interval_hull()
+            for c in system.components for d in c.disturbances}
+    (start,) = starts.values()
+    rng = np.random.default_rng(5)
+    directions = rng.normal(size=(6, linear.n))
+    checked = 0
+    for _run in range(6):
+        y = rng.uniform(start.low, start.high)
+        switches = np.sort(rng.uniform(0, prop.horizon, size=5))
+        gusts = [{n: rng.uniform(h.low, h.high) for n, h in wind.items()} for _ in range(6)]
+
+        def rhs(t, y, switches=switches, gusts=gusts):
+            values, o = {}, 0
+            for name, dim in layout:
+                values[name] = y[o:o + dim]
+                o += dim
+            values.update(gusts[int(np.searchsorted(switches, t))])
+            out, o = np.zeros_like(y), 0
+            for name, dim in layout:
+                if name in flows:
+                    out[o:o + dim] = evaluate(flows[name], values)[:, 0]
+                o += dim
+            return out
+
+        times = np.linspace(0.0, prop.horizon * (1 - 1e-9), 25)
+        solution = solve_ivp(rhs, (0.0, prop.horizon), y, t_eval=times, rtol=1e-10,
+                             atol=1e-12, max_step=0.05)
+        for t, x in zip(solution.t, solution.y.T):
+            k = min(int(t / piece.delta), len(piece.sets) - 1)
+            assert piece.sets[k].contains(x, tol=1e-7)
+            for d in directions:
+                assert d @ x <= flowpipe.bound(d, t, t) + 1e-7
+            checked += 1
+    assert checked == 6 * 25
