@@ -1,7 +1,8 @@
 """The Fig. 10 mission: the time, peak memory and verdicts of its Inv_R properties.
 
-Runs `hhv check` on specs/helicopter/mission.hhv (speed, attitude, flapping) and on
-docs/examples/mission_findings.hhv (above_ground, yaw_rate), each in a fresh process
+Runs `hhv check` on specs/helicopter/mission.hhv (attitude, flapping), on
+docs/examples/mission_findings.hhv (above_ground, yaw_rate) and on
+docs/examples/mission_speed.hhv (speed), each in a fresh process
 state (the reachable sets are computed once per file and shared by its properties),
 and prints, per property, the verdict, its time, the margin or the witness, and the
 peak Python memory of the file (tracemalloc).
@@ -19,7 +20,8 @@ from hhv.check.runner import check_file
 
 ROOT = Path(__file__).resolve().parents[1]
 FILES = [ROOT / "specs" / "helicopter" / "mission.hhv",
-         ROOT / "docs" / "examples" / "mission_findings.hhv"]
+         ROOT / "docs" / "examples" / "mission_findings.hhv",
+         ROOT / "docs" / "examples" / "mission_speed.hhv"]
 
 
 def main() -> None:

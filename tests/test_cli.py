@@ -59,7 +59,7 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     target = tmp_path / "report.json"
     out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
     assert out.returncode == 3 and out.stdout == ""
-    assert json.loads(target.read_text())["summary"]["unknown"] == 5
+    assert json.loads(target.read_text())["summary"]["unknown"] == 4
 
 
 def test_show_text_lists_the_tuple(specs_dir):

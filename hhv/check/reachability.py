@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hhv.check.verdict import Result, Verdict
+from hhv.check.witness import find_witness
 from hhv.compose.product import ProductEdge, _Context, compose, composed_flows
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
@@ -425,13 +426,17 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
                        f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
                        _certificate(flowpipe, step, rounds, report))
-    witness = _witness(guide, bounds, by_name, starts, linear, rows, prop.horizon)
+    layout = {"states": list(linear.states.items()),
+              "disturbances": [(name, dim) for name, (dim, _b) in linear.disturbances.items()]}
+    witness = find_witness(guide, bounds, by_name, starts, rows, prop.horizon, layout)
     if witness is not None:
         return _result(model, prop, Verdict.VIOLATED, start,
                        f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
                        f"{witness['mode']} (value {witness['value']:.4g}, limit "
-                       f"{witness['limit']:.4g}): a simulation of the model's own "
-                       "(nonlinear) flows under the witness disturbance replays it",
+                       f"{witness['limit']:.4g}): a simulation of "
+                       + ("the small-angle model's flows" if prop.linearised else
+                          "the model's own (nonlinear) flows")
+                       + " under the witness disturbance replays it",
                        witness["limit"] - witness["value"], witness=witness)
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
@@ -466,212 +471,6 @@ def _certificate(flowpipe, step: float, rounds: int, report: list) -> dict:
     if rounds:
         certificate["enclosure_rounds"] = rounds
     return certificate
-
-
-WITNESS_TOL = 1e-6
-"""A simulated value must pass the limit by this much (relative to max(1, |limit|))."""
-
-
-WITNESS_TRIES = 6
-"""Simulated runs tried per property before the verdict stays unknown."""
-
-
-def _witness(guide, bounds, by_name: dict, starts: dict, linear: "_Linearised", rows,
-             horizon: float):
-    """A simulated run that breaks a row of the property, or None.
-
-    Guided by the sets of ``guide`` (the enclosed sets, or round 0's when the
-    enclosure did not close): each visit whose sets pass a row's limit is a
-    candidate, the largest excess first, up to WITNESS_TRIES of them. A candidate
-    visit is traced back through the jumps that started it (each at its earliest
-    time); the disturbance is bang-bang over the whole run for the linear parts of
-    its modes (:func:`_worst_disturbance`), towards the time where the row can be
-    largest. The run is then simulated with the model's exact flows (solve_ivp,
-    DOP853, rtol 1e-10), its jumps checked against their guards and every mode's
-    invariant (requirement rows aside) checked along the way. Only a simulated
-    value past the limit counts.
-    """
-    over = [i for i, (b, (_atom, _a, limit)) in enumerate(zip(bounds, rows)) if b >= limit]
-    if not over:
-        return None
-    D = np.array([rows[i][1] for i in over])
-    limits = np.array([rows[i][2] for i in over])
-    candidates = []
-    for piece in guide.pieces:
-        if not piece.sets:
-            continue
-        excess = np.max([D @ z.c + np.abs(D @ z.G).sum(axis=1) for z in piece.sets],
-                        axis=0) - limits
-        r = int(np.argmax(excess))
-        if excess[r] >= 0:
-            candidates.append((float(excess[r]), over[r], piece))
-    candidates.sort(key=lambda c: -c[0])
-    for _excess, i, piece in candidates[:WITNESS_TRIES]:
-        found = _simulate(by_name, starts, linear, rows[i], piece, horizon)
-        if found is not None:
-            return found
-    return None
-
-
-def _simulate(by_name, starts, linear, row, piece, horizon):
-    from scipy.integrate import solve_ivp
-    from scipy.optimize import brentq
-
-    atom, a, limit = row
-    chain = [piece]
-    while chain[0].origin is not None:
-        chain.insert(0, chain[0].origin[0])
-    entries = [0.0]
-    for later in chain[1:]:
-        entries.append(entries[-1] + later.origin[2])
-    dt = piece.delta if piece.delta > 0 else 0.01
-    x = np.asarray(starts[chain[0].mode].center, dtype=float).copy()
-    initial_state = x.copy()
-    span = min(entries[-1] + (len(piece.sets) + 1) * max(piece.delta, dt), horizon) \
-        - entries[-1]
-    plan = _worst_disturbance([by_name[v.mode].linear(None) for v in chain],
-                              [v.origin[1] for v in chain[1:]], entries, a, x, span, dt)
-    tol = WITNESS_TOL * max(1.0, abs(limit))
-    segments, crossing, best = [], None, -np.inf
-    for j, visit in enumerate(chain):
-        mode = by_name[visit.mode]
-        H = np.array([h for h, _b in mode.invariant]).reshape(-1, linear.n)
-        slack = np.array([b + 1e-9 * max(1.0, abs(b)) for _h, b in mode.invariant])
-        pieces = plan[j]
-        for s0, s1, xi in pieces:
-            if not segments or np.any(segments[-1][1] != xi):
-                segments.append((s0, xi))
-
-            if s1 <= s0:
-                continue
-
-            def rhs(_t, y, mode=mode, xi=xi):
-                value = mode.A @ y + mode.U.c + mode.U.G @ xi
-                if mode.enclosure is not None:
-                    value = value + mode.enclosure.value(y)
-                return value
-
-            sol = solve_ivp(rhs, (s0, s1), x, method="DOP853", rtol=1e-10, atol=1e-12,
-                            dense_output=True)
-            if not sol.success:
-                return None
-            if np.any(H @ sol.y > slack[:, None]):
-                return None                # not a run of the model: an invariant fails
-            values = a @ sol.y
-            best = max(best, float(values.max()))
-            over = np.flatnonzero(values >= limit + tol)
-            if crossing is None and over.size:
-                t_hit = float(sol.t[over[0]])
-                if over[0] > 0:          # the first instant past the limit, on the dense output
-                    t_hit = brentq(lambda t, dense=sol.sol: float(a @ dense(t)) - limit - tol,
-                                   float(sol.t[over[0] - 1]), t_hit, xtol=1e-9)
-                crossing = (t_hit, float(a @ sol.sol(t_hit)), visit.mode)
-            x = sol.y[:, -1]
-        if j + 1 < len(chain):
-            edge = chain[j + 1].origin[1]
-            if any(h @ x > b + 1e-9 * max(1.0, abs(b)) for h, b in edge.guard):
-                return None                # the jump's guard does not hold
-            x = edge.M @ x + edge.c
-    if crossing is None:
-        return None
-    time_s, value, mode_name = crossing
-    return {"kind": "simulated run", "constraint": atom.text, "mode": mode_name,
-            "time_s": time_s, "value": value, "limit": limit, "largest_value": best,
-            "run": [{"mode": v.mode, "from_s": t} for v, t in zip(chain, entries)],
-            "initial_state": initial_state.tolist(),
-            "state_layout": [[name, dim] for name, dim in linear.states.items()],
-            "disturbance": [{"from_s": float(t), "xi": xi.tolist()} for t, xi in segments],
-            "disturbance_layout": [[name, dim] for name, (dim, _b) in
-                                   linear.disturbances.items()],
-            "note": "w = centre + radius * xi over each disturbance's bound, held from "
-                    "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
-
-
-def _cell(mode: LinearMode, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Phi, drift, Gamma) of x' = A x + c + G xi over dt with xi held constant:
-    x(dt) = Phi x(0) + drift + Gamma xi."""
-    from scipy.linalg import expm
-
-    A, c, G = mode.A, mode.U.c, mode.U.G
-    n, q = A.shape[0], G.shape[1]
-    aug = np.zeros((n + 1 + q, n + 1 + q))
-    aug[:n, :n], aug[:n, n], aug[:n, n + 1:] = A * dt, c * dt, G * dt
-    step = expm(aug)
-    return step[:n, :n], step[:n, n], step[:n, n + 1:]
-
-
-def _worst_disturbance(modes: list[LinearMode], edges: list, entries: list[float],
-                       a: np.ndarray, x0: np.ndarray, span: float, dt: float) -> list:
-    """For a run through ``modes`` (entered at ``entries``, jumping by ``edges``' resets),
-    per visit the cells (from, to, xi) of a bang-bang disturbance that makes a.x large
-    at a time T of the last visit, for the linear flows x' = A x + c + G xi.
-
-    T is where the last visit alone can make a.x largest from the state that the
-    centre disturbance leads to (:func:`_bang_bang`). Then the adjoint row, a at T,
-    is carried back through every cell (row <- row Phi) and jump (row <- row M), and
-    each cell takes xi = sign(row Gamma): the disturbance of the Pontryagin maximum
-    principle for a.x(T) of the linear run with these jump times, over the whole
-    run and not only its last visit.
-    """
-    x = x0
-    for mode, edge, t0, t1 in zip(modes[:-1], edges, entries[:-1], entries[1:]):
-        if t1 > t0:
-            Phi, drift, _Gamma = _cell(mode, t1 - t0)
-            x = Phi @ x + drift
-        x = edge.M @ x + edge.c
-    signs, row = _bang_bang(modes[-1], a, x, span, dt)
-    plan = [_merged(signs, entries[-1], entries[-1] + signs.shape[0] * dt, dt)]
-    for j in range(len(modes) - 2, -1, -1):
-        row = row @ edges[j].M
-        t0, t1 = entries[j], entries[j + 1]
-        cells = int(np.ceil((t1 - t0) / dt - 1e-9)) if t1 > t0 else 0
-        signs = np.zeros((cells, modes[j].U.G.shape[1]))
-        if cells:
-            full, part = _cell(modes[j], dt), _cell(modes[j], t1 - t0 - (cells - 1) * dt)
-            for c in range(cells - 1, -1, -1):
-                Phi, _drift, Gamma = part if c == cells - 1 else full
-                signs[c] = np.where(row @ Gamma >= 0, 1.0, -1.0)
-                row = row @ Phi
-        plan.insert(0, _merged(signs, t0, t1, dt))
-    return plan
-
-
-def _merged(signs: np.ndarray, t0: float, t1: float, dt: float) -> list:
-    """Cells of dt from t0 (the last one ending at t1) as (from, to, xi), equal
-    neighbours merged."""
-    pieces = []
-    for c in range(signs.shape[0]):
-        s0, s1 = t0 + c * dt, min(t0 + (c + 1) * dt, t1)
-        if pieces and np.array_equal(pieces[-1][2], signs[c]):
-            pieces[-1] = (pieces[-1][0], s1, signs[c])
-        else:
-            pieces.append((s0, s1, signs[c]))
-    return pieces
-
-
-def _bang_bang(mode: LinearMode, a: np.ndarray, x: np.ndarray, span: float,
-               dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The bang-bang xi per cell of dt that makes a.x(T) largest, for x' = A x + c + G xi
-    from x with |xi| <= 1, at the time T in (0, span] (on the dt grid) where that is
-    largest; cells after T hold xi = 0. Also the adjoint row at the start, a Phi^K
-    (T = K dt)."""
-    Phi, drift, Gamma = _cell(mode, dt)
-    cells = max(1, int(np.ceil(span / dt - 1e-9)))
-    free, gains, row = [], [], a.copy()
-    y = x.copy()
-    for _ in range(cells):            # a.x_free(K dt) and |a Phi^k Gamma| summed
-        y = Phi @ y + drift
-        free.append(float(a @ y))
-        gains.append(float(np.abs(row @ Gamma).sum()))
-        row = row @ Phi
-    values = np.array(free) + np.cumsum(gains)
-    K = int(np.argmax(values)) + 1
-    signs = np.zeros((cells, Gamma.shape[1]))
-    row = a.copy()
-    for cell in range(K - 1, -1, -1):  # the cell K-1-k sees a Phi^k Gamma
-        signs[cell] = np.where(row @ Gamma >= 0, 1.0, -1.0)
-        row = row @ Phi
-    return signs, row
 
 
 def _row_key(a: np.ndarray, b: float) -> bytes:

@@ -5,15 +5,16 @@ With Phi = e^{delta A}, U split into its centre u_c and U0 = U - u_c, and
 drift = Phi1(A, delta) u_c (the exact effect of the constant centre over a step,
 Phi1 = int_0^delta e^{As} ds):
 
-    Omega_0     = CH(X0, Phi X0 + drift + delta U0) + box(first)   contains x([0, delta]),
+    Omega_0     = CH(X0, Phi X0 + drift + delta U0) + E          contains x([0, delta]),
     Omega_{k+1} = Phi Omega_k + V,  V = drift + V0,
                   and Omega_k contains x([k delta, (k+1) delta]).
 
-The boxes bound the remainders: of the interpolation of e^{At} x0 between x0 and
-Phi x0, of the constant input's path, and (in Omega_0) of the time-varying part.
-:class:`Discretisation` takes, componentwise, the smaller of the infinity-norm
-terms of Girard (HSCC 2005) and Le Guernic and Girard (NAHS 2010) and the
-entrywise Phi2(|A|) boxes of Frehse et al. (CAV 2011). V0, the varying input's
+The box E and the boxes of V bound the remainders: of the interpolation of e^{At} x0
+between x0 and Phi x0, of the constant input's path, and (in Omega_0) of the
+time-varying part. :class:`Discretisation` intersects the infinity-norm terms of
+Girard (HSCC 2005) and Le Guernic and Girard (NAHS 2010), the entrywise Phi2(|A|)
+boxes of Frehse et al. (CAV 2011) over the vector field A x + u_c, and, on stiff
+steps, a bound from the sampled flow (:func:`_sampled_chord`). V0, the varying input's
 effect over a step, is the zonotope of its input moments (:func:`_moments`, the
 input Taylor terms of CORA); on stiff steps (delta ||A|| > 10), or where that
 zonotope would be large (MOMENT_BUDGET), it is delta U0 + box(step), the
@@ -71,16 +72,22 @@ class Discretisation:
     Frehse et al. (SpaceEx, CAV 2011), which use |A| entrywise and stay small for
     stiff systems whose norm is large:
 
-        first = Phi2c (|A^2 X0| + |A u_c|) + Phi2(|A|, delta) |A U0|,
+        first = Phi2c |A (A X0 + u_c)| + Phi2(|A|, delta) |A U0|,
         step  = Phi2(|A|, delta) |A U0|,
         Phi2(M, delta) = sum_{i>=2} delta^i M^{i-2} / i!,
         Phi2c = Phi2(|A|, delta) - (3/8) delta^2 I   (the first term at a quarter: the
                 distance of e^{At}x from the chord [x, Phi x] has max(l - l^2) = 1/4),
 
-    with |.| over a set its largest absolute values (interval hull). Then
-    Omega_0 = CH(X0, Phi X0 + drift + delta U0) + box(first) and V = drift + V0, with
-    V0 = ``inputs`` (the input moments) when U0 is a zonotope and the step is not
-    stiff, else delta U0 + box(step).
+    with |.| over a set its largest absolute values (interval hull); A X0 + u_c is the
+    vector field over X0, so the box measures the deviation from the equilibrium, not
+    the absolute state. On steps with delta ||A|| > 1 the first box is also
+    intersected with the sampled bound of :func:`_sampled_chord` (the flow itself on a
+    grid, which stays of the size of |x| where delta rho(|A|) >> 1 and the Phi2 series
+    explodes), and the input boxes with W|U0| + delta|U0| (W >= int |e^{As}| ds). The
+    first box may then be off-centre: ``first_centre`` + [-first, first]. Then
+    Omega_0 = CH(X0, Phi X0 + drift + delta U0) + first_centre + box(first) and
+    V = drift + V0, with V0 = ``inputs`` (the input moments) when U0 is a zonotope and
+    the step is not stiff, else delta U0 + box(step).
     """
 
     delta: float

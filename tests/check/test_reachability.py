@@ -60,7 +60,14 @@ def test_thermostat(tmp_path):
             x, t = sol.y[0, -1], sol.t[-1]
             if sol.status == 1:
                 on = not on
-    assert found["tight"].verdict is Verdict.UNKNOWN     # 1.45 < 1.5: not provable
+    # the heater stays on until x = 1.5 > 1.45: a simulated run shows it
+    tight = found["tight"]
+    assert tight.verdict is Verdict.VIOLATED and tight.witness["mode"] == "(on, run)"
+    x0 = tight.witness["initial_state"][0]
+    t_hit = tight.witness["time_s"]
+    # x' = -x + 2 + d with d = 0.05 xi: from x0 the value 1.45 needs d's sign right
+    d = 0.05 * tight.witness["disturbance"][0]["xi"][0]
+    assert abs((2 + d) + (x0 - 2 - d) * np.exp(-t_hit) - 1.45) < 1e-5
     assert found["open"].verdict is Verdict.UNKNOWN and "horizon" in found["open"].message
 
 
@@ -69,18 +76,82 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
     hold): the assume-guarantee rounds cannot close, and the message says which
     argument of a sine or cosine grew."""
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
-    speed = found["speed"]
-    assert speed.verdict is Verdict.UNKNOWN
-    assert "assume-guarantee rounds" in speed.message and "argument" in speed.message
+    attitude = found["attitude"]
+    assert attitude.verdict is Verdict.UNKNOWN
+    assert "assume-guarantee rounds" in attitude.message and "argument" in attitude.message
+
+
+def _replay(model, witness) -> np.ndarray:
+    """The state at the witness' time, from its initial state, run and disturbance,
+    integrated with solve_ivp on the spec's composed flows (evaluate()) and jumping by
+    the product's own resets: nothing of the analysis (its matrices, its enclosure)."""
+    from hhv.compose.product import _Context, compose, composed_flows
+    from hhv.model.expr import Var, VarKind, evaluate
+
+    system = model.system("Mission")
+    product = compose(system, explain=False)
+    context = _Context(system)
+    layout = witness["state_layout"]
+    names = {"(" + ", ".join(m) + ")": m for m in product.modes}
+    bounds = {f"{c.name}.{d.name}": d.bound.interval_hull()
+              for c in system.components for d in c.disturbances}
+
+    def split(y):
+        values, o = {}, 0
+        for name, dim in layout:
+            values[name] = y[o:o + dim]
+            o += dim
+        return values
+
+    def rhs(_t, y, flows, xi):
+        values, o = split(y), 0
+        for name, dim in witness["disturbance_layout"]:
+            values[name] = bounds[name].center + bounds[name].radius * np.asarray(
+                xi[o:o + dim])
+            o += dim
+        out, o = np.zeros_like(y), 0
+        for name, dim in layout:
+            if name in flows:
+                out[o:o + dim] = evaluate(flows[name], values)[:, 0]
+            o += dim
+        return out
+
+    y = np.array(witness["initial_state"], dtype=float)
+    run, segments = witness["run"], witness["disturbance"]
+    for k, step in enumerate(run):
+        mode = names[step["mode"]]
+        flows = composed_flows(system, mode)
+        t0 = step["from_s"]
+        t1 = run[k + 1]["from_s"] if k + 1 < len(run) else witness["time_s"]
+        cuts = [d["from_s"] for d in segments[1:]] + [np.inf]
+        for d, end in zip(segments, cuts):
+            a, b = max(t0, d["from_s"]), min(t1, end)
+            if b > a:
+                y = solve_ivp(rhs, (a, b), y, args=(flows, d["xi"]), rtol=1e-10,
+                              atol=1e-12).y[:, -1]
+        if k + 1 < len(run):
+            (edge,) = [e for e in product.edges
+                       if e.source == mode and e.target == names[run[k + 1]["mode"]]]
+            values, after = split(y), y.copy()
+            for move_step in edge.chain or (edge,):
+                reset = context.reset_map(move_step.moves, move_step.source)
+                o = 0
+                for name, dim in layout:
+                    image = reset(Var((dim, 1), None, name, VarKind.STATE, dim))
+                    if image is not None:
+                        after[o:o + dim] = evaluate(image, values)[:, 0]
+                    o += dim
+                values = split(after)
+            y = after
+    return y
 
 
 def test_mission_findings_replay_on_the_spec_flows(repo_root):
-    """above_ground is violated: the witness run (Fault at 0, Emergency in vc) is
-    replayed here with solve_ivp on the composed flows of the spec (evaluate()), not on
-    the enclosure the analysis used."""
-    from hhv.compose.product import composed_flows
+    """above_ground, yaw_rate and speed are violated. The witnesses of above_ground (a
+    Fault at 0, then Emergency in vc) and of speed (the whole mission up to the circle
+    task, every other row of Inv_R kept) are replayed here on the spec's own flows and
+    resets (:func:`_replay`), not on anything the analysis built."""
     from hhv.lang.loader import load
-    from hhv.model.expr import evaluate
 
     path = repo_root / "docs" / "examples" / "mission_findings.hhv"
     found = {r.property: r for r in check_file(path, import_root=repo_root)}
@@ -90,45 +161,19 @@ def test_mission_findings_replay_on_the_spec_flows(repo_root):
     witness = result.witness
     assert [step["mode"] for step in witness["run"]] == [
         "(Start_s, Start_p, start)", "(Emergency_s, Emergency_p, vc)"]
-    model = load(path, import_root=repo_root)
-    system = model.system("Mission")
     layout = witness["state_layout"]
-    bounds = {f"{c.name}.{d.name}": d.bound.interval_hull()
-              for c in system.components for d in c.disturbances}
-    flows = composed_flows(system, ("Emergency_s", "Emergency_p", "vc"))
-
-    def split(y):
-        values, start = {}, 0
-        for name, dim in layout:
-            values[name] = y[start:start + dim]
-            start += dim
-        return values
-
-    def rhs(_t, y, xi):
-        values, start = split(y), 0
-        for name, (dim, _b) in [(n, (d, None)) for n, d in witness["disturbance_layout"]]:
-            hull = bounds[name]
-            values[name] = hull.center + hull.radius * np.asarray(xi[start:start + dim])
-            start += dim
-        out = np.zeros_like(y)
-        start = 0
-        for name, dim in layout:
-            if name in flows:
-                out[start:start + dim] = evaluate(flows[name], values)[:, 0]
-            start += dim
-        return out
-
-    # the jump Start -> Emergency at 0 resets only ts (to 0), which is 0 already
-    y = np.array(witness["initial_state"], dtype=float)
-    segments = witness["disturbance"] + [{"from_s": witness["time_s"] + 1e-6}]
     z = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])]) + 2
-    for here, after in zip(segments[:-1], segments[1:]):
-        t0, t1 = here["from_s"], min(after["from_s"], witness["time_s"])
-        if t1 <= t0:
-            continue
-        y = solve_ivp(rhs, (t0, t1), y, args=(here["xi"],), rtol=1e-10,
-                      atol=1e-12).y[:, -1]
-    assert y[z] >= 2.0          # at the ground (z = h_start) or past it
+    y = _replay(load(path, import_root=repo_root), witness)
+    assert y[z] >= 2.0 - 1e-6    # at the ground (z = h_start)
+
+    path = repo_root / "docs" / "examples" / "mission_speed.hhv"
+    (result,) = check_file(path, import_root=repo_root)
+    assert result.verdict is Verdict.VIOLATED
+    witness = result.witness
+    assert witness["mode"] == "(PathC_s, PathC_p, pc)" and len(witness["run"]) > 5
+    vx = sum(d for _n, d in layout[:layout.index(["Regulation.x_in", 11])])
+    y = _replay(load(path, import_root=repo_root), witness)
+    assert abs(y[vx]) >= 3.5 - 1e-6
 
 
 def test_an_equality_is_never_proved_from_one_side(tmp_path):

@@ -159,6 +159,6 @@ def test_formation_system_and_its_layers(formation):
 
 def test_properties_of_the_case_study_are_declared(mission):
     names = {p.name: p for p in mission.own_properties()}
-    assert {"speed", "attitude", "flapping", "mission_ends"} <= set(names)
+    assert {"attitude", "flapping", "mission_ends"} <= set(names)
     assert names["mission_ends"].within == 210
-    assert names["speed"].horizon == 210 and names["speed"].step == 0.05
+    assert names["attitude"].horizon == 210 and names["attitude"].step == 0.05

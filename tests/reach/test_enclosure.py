@@ -12,7 +12,7 @@ from hhv.model.expr import atom_polynomial, evaluate
 
 @pytest.fixture(scope="module")
 def mission_product(mission):
-    prop = next(p for p in mission.own_properties() if p.name == "speed")
+    prop = next(p for p in mission.own_properties() if p.name == "attitude")
     linear = _Linearised(mission, prop)
     return linear, compose(linear.system, explain=False)
 

@@ -1,0 +1,399 @@
+"""Simulated witnesses for `always` properties that the reachable sets cannot prove
+(docs/reachability.md 4.2).
+
+A witness is a run of the model: an initial state, the jumps of a path of visits
+(each at a known time) and a piecewise-constant disturbance, simulated with the
+model's exact flows (the enclosed sines and cosines at their true values;
+solve_ivp, DOP853, rtol 1e-10). Every invariant row that is not a requirement is
+checked along it, and each jump's guard where it is taken: a run that breaks an
+invariant is not a run of the model and proves nothing. Only a simulated value
+past the limit (by WITNESS_TOL, relative) makes a property `violated`.
+
+The disturbance is chosen for the linear parts of the modes along the path (the
+small-angle model; for it, the search below is exact up to its time grid):
+
+* first bang-bang over the whole run (:func:`worst_disturbance`): for the time T
+  of the last visit where a.x can be largest, the disturbance of Pontryagin's
+  maximum principle, xi = sign(adjoint' Gamma) in every cell;
+* when that run breaks an invariant (a wind that maximises the speed may also
+  drive the yaw rate past its bound), the largest a.x(T) over the disturbances
+  that keep the invariants at sampled times, by a linear program (HiGHS) over
+  coarser cells (:class:`_Program`), corrected by the difference of the model's own
+  flows from the linear ones along the last simulated run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+from scipy.optimize import brentq, linprog
+
+WITNESS_TOL = 1e-6
+"""A simulated value must pass the limit by this much (relative to max(1, |limit|))."""
+WITNESS_TRIES = 4
+"""Visits tried per property before the verdict stays unknown."""
+LP_CELLS = 300
+"""The constrained search holds the disturbance constant over at most this many cells."""
+LP_MARGIN = 0.02
+"""The margin (relative to max(1e-3, |b|)) by which the linear program keeps each
+invariant row at its sample times."""
+LP_ROUNDS = 3
+"""Linear programs per visit: after a simulated run that breaks an invariant, the next
+one corrects each row's bound by the difference of the model's flows from the linear
+ones along that run."""
+LP_TRIES = 2
+"""Visits (the first ones whose bang-bang run breaks an invariant) given the linear
+program: each costs up to LP_ROUNDS solves and simulations of the whole run."""
+
+
+def find_witness(guide, bounds, modes: dict, starts: dict, rows, horizon: float,
+                 layout: dict) -> dict | None:
+    """A simulated run that breaks a row (atom, a, limit) of the property, or None.
+
+    Every visit of ``guide`` (a HybridFlowpipe) whose sets pass a row's limit is a
+    candidate, the largest excess first, up to WITNESS_TRIES of them; each is traced
+    back through the jumps that started it (each at its earliest time). ``modes``
+    maps a mode name to the analysis' mode (its flow, enclosure and invariant);
+    ``layout`` names the stacked states and disturbances for the report.
+    """
+    over = [i for i, (b, (_atom, _a, limit)) in enumerate(zip(bounds, rows)) if b >= limit]
+    if not over:
+        return None
+    D = np.array([rows[i][1] for i in over])
+    limits = np.array([rows[i][2] for i in over])
+    candidates = []
+    for piece in guide.pieces:
+        if not piece.sets:
+            continue
+        excess = np.max([D @ z.c + np.abs(D @ z.G).sum(axis=1) for z in piece.sets],
+                        axis=0) - limits
+        r = int(np.argmax(excess))
+        if excess[r] >= 0:
+            candidates.append((float(excess[r]), over[r], piece))
+    candidates.sort(key=lambda c: -c[0])
+    programs = [LP_TRIES]           # visits left that may get the linear program
+    for _excess, i, piece in candidates[:WITNESS_TRIES]:
+        found = _witness_through(modes, starts, rows[i], piece, horizon, layout, programs)
+        if found is not None:
+            return found
+    return None
+
+
+def _witness_through(modes, starts, row, piece, horizon, layout, programs):
+    """The witness along the path of visits that ends in ``piece``, or None;
+    ``programs[0]`` counts down the linear programs still allowed."""
+    atom, a, limit = row
+    chain = [piece]
+    while chain[0].origin is not None:
+        chain.insert(0, chain[0].origin[0])
+    entries = [0.0]
+    for later in chain[1:]:
+        entries.append(entries[-1] + later.origin[2])
+    path = [modes[v.mode] for v in chain]
+    edges = [v.origin[1] for v in chain[1:]]
+    linears = [m.linear(None) for m in path]
+    dt = piece.delta if piece.delta > 0 else 0.01
+    x0 = np.asarray(starts[chain[0].mode].center, dtype=float)
+    span = min(entries[-1] + (len(piece.sets) + 1) * max(piece.delta, dt), horizon) \
+        - entries[-1]
+    plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt)
+    status, run = _run(path, edges, entries, plan, a, limit, x0, dt)
+    if status == "blocked" and programs[0] > 0:
+        programs[0] -= 1
+        program = _Program(linears, edges, entries, a, x0, T, dt, span)
+        shift = np.zeros(program.b.size)
+        for _round in range(LP_ROUNDS):
+            xi = program.solve(shift)
+            if xi is None:
+                break
+            states = []
+            status, run = _run(path, edges, entries, program.plan(xi), a, limit, x0, dt,
+                               program.samples, states)
+            shift = program.shift(xi, states) if status == "blocked" else None
+            if shift is None:
+                break
+    if status != "found":
+        return None
+    (time_s, value, mode_name), segments, times = run
+    return {"kind": "simulated run", "constraint": atom.text, "mode": mode_name,
+            "time_s": time_s, "value": value, "limit": limit,
+            "run": [{"mode": v.mode, "from_s": t} for v, t in zip(chain, times)],
+            "initial_state": x0.tolist(),
+            "state_layout": [[name, dim] for name, dim in layout["states"]],
+            "disturbance": [{"from_s": float(t), "xi": xi.tolist()} for t, xi in segments],
+            "disturbance_layout": [[name, dim] for name, dim in layout["disturbances"]],
+            "note": "w = centre + radius * xi over each disturbance's bound, held from "
+                    "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
+
+
+def _run(path, edges, entries, plan, a, limit, x0, dt, samples=None, states=None):
+    """Simulate the path under ``plan`` (per visit, cells (from, to, xi)).
+
+    Returns ("found", ((time, value, mode), disturbance segments, entry times)) at
+    the first instant past the limit, ("blocked", None) when an invariant or a guard
+    fails before it (not a run of the model), or ("none", None) when the run stays
+    below the limit. With ``samples`` (per visit,
+    planned times), the states at those times are appended to ``states`` and a
+    broken invariant does not stop the simulation (the verdict stays "blocked")."""
+    tol = WITNESS_TOL * max(1.0, abs(limit))
+    blocked = False
+    segments = []
+    times = list(entries)
+    x = x0.copy()
+    delay = 0.0      # how much later than planned the run is (guards reached late)
+    for j, mode in enumerate(path):
+        times[j] += delay
+        H = np.array([h for h, _b in mode.invariant]).reshape(-1, x.size)
+        slack = np.array([b + 1e-9 * max(1.0, abs(b)) for _h, b in mode.invariant])
+        xi = np.zeros(mode.U.G.shape[1])
+        t = times[j]
+        for s0, s1, xi in plan[j]:
+            s0, s1 = s0 + delay, s1 + delay
+            if not segments or np.any(segments[-1][1] != xi):
+                segments.append((s0, xi))
+            if s1 <= s0:
+                continue
+            sol = _flow(mode, xi, s0, s1, x)
+            if sol is None:
+                return "none", None
+            if samples is not None:     # the states over each grid step that ends here
+                states.extend(sol.sol(np.clip(np.linspace(t - dt, t, 6)[1:] + delay, s0, s1))
+                              for t in samples[j] if s0 + 1e-12 < t + delay <= s1 + 1e-12)
+            values = a @ sol.y
+            over = np.flatnonzero(values >= limit + tol)
+            t_hit = None
+            if over.size:                # the first instant past the limit, on the dense output
+                t_hit = float(sol.t[over[0]])
+                if over[0] > 0:
+                    t_hit = brentq(lambda t, dense=sol.sol: float(a @ dense(t)) - limit - tol,
+                                   float(sol.t[over[0] - 1]), t_hit, xtol=1e-9)
+            # the run must be one of the model up to the violation, not after it
+            seen = sol.y if t_hit is None else np.column_stack(
+                [sol.y[:, sol.t < t_hit], sol.sol(t_hit)])
+            if np.any(H @ seen > slack[:, None]):
+                blocked = True             # not a run of the model: an invariant fails
+                if samples is None:
+                    return "blocked", None
+            if t_hit is not None and not blocked:
+                crossing = (t_hit, float(a @ sol.sol(t_hit)), mode.name)
+                return "found", (crossing, segments, times)
+            x, t = sol.y[:, -1], s1
+        if j + 1 < len(path):
+            edge = edges[j]
+            guard = [(h, b + 1e-9 * max(1.0, abs(b))) for h, b in edge.guard]
+            if any(h @ x > b for h, b in guard):
+                # the sets' windows put the jump up to a step early: flow on (same
+                # disturbance) until the guard holds, at most two steps
+                late = _flow(mode, xi, t, t + 2 * dt, x,
+                             lambda _t, y, guard=guard: max(h @ y - b for h, b in guard))
+                if late is None or not late.t_events[0].size:
+                    return "blocked", None  # the jump's guard does not hold
+                if np.any(H @ late.y > slack[:, None]):
+                    return "blocked", None
+                delay += float(late.t_events[0][0]) - t
+                x = late.y_events[0][0]
+            x = edge.M @ x + edge.c
+    return ("blocked" if blocked else "none"), None
+
+
+def _flow(mode, xi: np.ndarray, t0: float, t1: float, x: np.ndarray, until=None):
+    """solve_ivp of the mode's exact flow (its enclosure's terms at their true values)
+    with the disturbance xi held, from x at t0 to t1 (DOP853, rtol 1e-10, dense output);
+    ``until``, a function of (t, y), stops it where it falls to 0. None if it fails."""
+    def rhs(_t, y):
+        value = mode.A @ y + mode.U.c + mode.U.G @ xi
+        if mode.enclosure is not None:
+            value = value + mode.enclosure.value(y)
+        return value
+
+    events = None
+    if until is not None:
+        def events(t, y):
+            return until(t, y)
+        events.terminal, events.direction = True, -1
+    sol = solve_ivp(rhs, (t0, t1), x, method="DOP853", rtol=1e-10, atol=1e-12,
+                    dense_output=True, events=events)
+    return sol if sol.success else None
+
+
+class _Cells:
+    """(Phi, drift, Gamma) of a linear mode x' = A x + c + G xi over a length h, with
+    xi held: x(h) = Phi x(0) + drift + Gamma xi (one matrix exponential per mode and
+    length)."""
+
+    def __init__(self):
+        self.cache = {}
+
+    def __call__(self, mode, h: float):
+        key = (id(mode), round(h, 12))
+        if key not in self.cache:
+            A, c, G = mode.A, mode.U.c, mode.U.G
+            n, q = A.shape[0], G.shape[1]
+            aug = np.zeros((n + 1 + q, n + 1 + q))
+            aug[:n, :n], aug[:n, n], aug[:n, n + 1:] = A * h, c * h, G * h
+            step = expm(aug)
+            self.cache[key] = (step[:n, :n], step[:n, n], step[:n, n + 1:])
+        return self.cache[key]
+
+
+def _grid(t0: float, t1: float, h: float) -> list[tuple[float, float]]:
+    """[t0, t1] in cells of h, the last one shorter."""
+    cells = int(math.ceil((t1 - t0) / h - 1e-9)) if t1 > t0 else 0
+    return [(t0 + c * h, min(t0 + (c + 1) * h, t1)) for c in range(cells)]
+
+
+def _entry_state(linears, edges, entries, x0, cell):
+    """The state at the last visit's entry under the centre disturbance."""
+    x = x0
+    for mode, edge, t0, t1 in zip(linears[:-1], edges, entries[:-1], entries[1:]):
+        if t1 > t0:
+            Phi, drift, _Gamma = cell(mode, t1 - t0)
+            x = Phi @ x + drift
+        x = edge.M @ x + edge.c
+    return x
+
+
+def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float):
+    """The bang-bang disturbance over the whole run that makes a.x(T) largest for the
+    linear flows, and T (from the last entry, on the dt grid in (0, span]).
+
+    With W the effect at the last entry of each earlier cell's disturbance (one
+    backward pass), a.x(T) for T = K dt is a.x_free(T) + sum_k<K |a Phi^k Gamma| +
+    sum |a Phi^K W|, so every K is scored at the cost of a product with W; the cells
+    then take xi = sign of their adjoint's product with Gamma, and the disturbance is
+    at its centre from T to span (the model's own flows may pass the limit later than
+    their linear parts). Returns (plan, T), the plan per visit as cells (from, to, xi)."""
+    cell = _Cells()
+    n = x0.size
+    x = _entry_state(linears, edges, entries, x0, cell)
+    blocks = []                       # (visit, from, to, W_c), latest first
+    transition = np.eye(n)            # from the current time to the last entry
+    for j in range(len(linears) - 2, -1, -1):
+        transition = transition @ edges[j].M
+        for s0, s1 in reversed(_grid(entries[j], entries[j + 1], dt)):
+            Phi, _drift, Gamma = cell(linears[j], s1 - s0)
+            blocks.append((j, s0, s1, transition @ Gamma))
+            transition = transition @ Phi
+    W = np.hstack([b[3] for b in blocks]) if blocks else np.zeros((n, 0))
+    Phi, drift, Gamma = cell(linears[-1], dt)
+    powers, row, gain, best = [], a.copy(), 0.0, (-np.inf, 1)
+    for K in range(1, max(1, int(math.ceil(span / dt - 1e-9))) + 1):
+        x = Phi @ x + drift
+        powers.append(row)            # a Phi^(K-1)
+        gain += float(np.abs(row @ Gamma).sum())
+        row = row @ Phi               # a Phi^K: the adjoint at the last entry
+        value = float(a @ x) + gain + float(np.abs(row @ W).sum())
+        if value > best[0]:
+            best = (value, K)
+    K = best[1]
+    entry_row = powers[K - 1] @ Phi
+    last = np.zeros((K, Gamma.shape[1]))
+    for k in range(K):                # the cell K-1-k sees a Phi^k Gamma
+        last[K - 1 - k] = np.where(powers[k] @ Gamma >= 0, 1.0, -1.0)
+    plan = [[] for _ in linears]
+    for j, s0, s1, W_c in reversed(blocks):
+        _append(plan[j], s0, s1, np.where(entry_row @ W_c >= 0, 1.0, -1.0))
+    for k in range(K):
+        _append(plan[-1], entries[-1] + k * dt, entries[-1] + (k + 1) * dt, last[k])
+    _append(plan[-1], entries[-1] + K * dt, entries[-1] + span, np.zeros(Gamma.shape[1]))
+    return plan, K * dt
+
+
+class _Program:
+    """The disturbance that makes a.x(T) (T after the last entry) largest for the
+    linear flows while every invariant row h.x <= b that the disturbance can move
+    holds, less LP_MARGIN max(1e-3, |b|), at every point of the dt grid: a linear
+    program (HiGHS) over xi in [-1, 1] per cell, the disturbance held over cells of a
+    multiple of dt (at most about LP_CELLS of them).
+
+    x(t) is affine in the cells' xi: its sensitivity X = [x_free, dx/dxi] is carried
+    forward through every step (X <- Phi X, plus drift and Gamma in the cell's
+    columns) and jump (X <- M X); each row at each grid point is a constraint (one
+    dense program: HiGHS solves the mission's 7,700 rows in about a second, faster
+    than adding the broken rows round by round). ``solve(shift)`` moves each row's
+    bound by ``shift`` (the model's own flows minus the linear ones along the last
+    run, over each grid step: what the linear program cannot see, the nonlinear terms
+    and the peaks between grid points)."""
+
+    def __init__(self, linears, edges, entries, a, x0, T: float, dt: float, span: float):
+        self.span = entries[-1] + span
+        cell = _Cells()
+        total = entries[-1] + T
+        h = dt * max(1, int(math.ceil(total / (LP_CELLS * dt))))
+        ends = list(entries[1:]) + [total]
+        self.cells = [(j, s0, s1) for j in range(len(linears))
+                      for s0, s1 in _grid(entries[j], ends[j], h)]
+        self.columns, offset = [], 0
+        for j, _s0, _s1 in self.cells:
+            self.columns.append(offset)
+            offset += linears[j].U.G.shape[1]
+        self.widths = [linears[j].U.G.shape[1] for j, _s0, _s1 in self.cells]
+        X = np.zeros((x0.size, 1 + offset))
+        X[:, 0] = x0
+        rows, free, limits = [], [], []
+        self.samples = [[] for _ in linears]       # per visit: its grid times
+        self.H = []                                # per sample: its rows
+        for (j, s0, s1), col in zip(self.cells, self.columns):
+            mode = linears[j]
+            H = np.array([r for r, _b in mode.invariant]).reshape(-1, x0.size)
+            b = np.array([b for _r, b in mode.invariant])
+            for t0, t1 in _grid(s0, s1, dt):
+                Phi, drift, Gamma = cell(mode, t1 - t0)
+                X = Phi @ X
+                X[:, 0] += drift
+                X[:, 1 + col:1 + col + Gamma.shape[1]] += Gamma
+                sensitive = np.abs(H @ X[:, 1:]).max(axis=1, initial=0.0) > 0
+                if np.any(sensitive):  # rows the disturbance cannot move (clocks) are
+                    Hs, bs = H[sensitive], b[sensitive]  # left to the simulation
+                    rows.append(Hs @ X[:, 1:])
+                    free.append(Hs @ X[:, 0])
+                    limits.extend(bs - LP_MARGIN * np.maximum(1e-3, np.abs(bs)))
+                    self.samples[j].append(t1)
+                    self.H.append(Hs)
+            if s1 >= ends[j] - 1e-12 and j + 1 < len(linears):
+                X = edges[j].M @ X
+                X[:, 0] += edges[j].c
+        self.objective = -(a @ X[:, 1:])
+        self.A = np.vstack(rows) if rows else np.zeros((0, offset))
+        self.free = np.concatenate(free) if free else np.zeros(0)
+        self.b = np.array(limits) - self.free
+
+    def solve(self, shift: np.ndarray):
+        """xi of every cell, or None when the program has no solution.
+
+        ``shift`` may only tighten a bound: a row that the run stayed below does not
+        get more room."""
+        shift = np.maximum(shift, 0.0)
+        found = linprog(self.objective, A_ub=self.A if self.b.size else None,
+                        b_ub=self.b - shift if self.b.size else None, bounds=(-1.0, 1.0),
+                        method="highs")
+        return found.x if found.status == 0 else None
+
+    def plan(self, xi: np.ndarray) -> list:
+        """The cells (from, to, xi) per visit; the centre disturbance after T."""
+        plan = [[] for _ in self.samples]
+        for (j, s0, s1), col, q in zip(self.cells, self.columns, self.widths):
+            _append(plan[j], s0, s1, np.clip(xi[col:col + q], -1.0, 1.0))
+        _append(plan[-1], plan[-1][-1][1], self.span, np.zeros(self.widths[-1]))
+        return plan
+
+    def shift(self, xi: np.ndarray, states: list) -> np.ndarray | None:
+        """The rows' largest values on the simulated states over each grid step (in
+        order: ``states`` holds one n x m array per step) minus the linear program's
+        prediction at the step's end; None if the run stopped early."""
+        if len(states) != len(self.H):
+            return None
+        actual = np.concatenate([(H @ x).max(axis=1) for H, x in zip(self.H, states)]) \
+            if states else np.zeros(0)
+        return actual - (self.free + self.A @ xi)
+
+
+def _append(cells: list, s0: float, s1: float, xi: np.ndarray) -> None:
+    """Add the cell (s0, s1, xi), merged with the last one when xi is the same."""
+    if cells and np.array_equal(cells[-1][2], xi) and abs(cells[-1][1] - s0) < 1e-12:
+        cells[-1] = (cells[-1][0], s1, xi)
+    else:
+        cells.append((s0, s1, xi))
