@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from hhv.sets import ConvexSet, Point, Zonotope, to_zonotope
+from hhv.sets import Box, ConvexSet, Point, Zonotope, to_zonotope
 
 
 def _norm(matrix: np.ndarray) -> float:
@@ -80,7 +80,7 @@ class Discretisation:
 
     with |.| over a set its largest absolute values (interval hull); A X0 + u_c is the
     vector field over X0, so the box measures the deviation from the equilibrium, not
-    the absolute state. On steps with delta ||A|| > 1 the first box is also
+    the absolute state. On steps with delta rho(|A|) > STIFF the first box is also
     intersected with the sampled bound of :func:`_sampled_chord` (the flow itself on a
     grid, which stays of the size of |x| where delta rho(|A|) >> 1 and the Phi2 series
     explodes), and the input boxes with W|U0| + delta|U0| (W >= int |e^{As}| ds). The
@@ -99,12 +99,11 @@ class Discretisation:
     inputs: Zonotope | None = None
     first_centre: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
-    def input_support(self, direction: np.ndarray) -> float:
-        """rho(l, V - drift): the varying input's effect over one step."""
+    def input_supports(self, directions: np.ndarray) -> np.ndarray:
+        """rho(l, V - drift) for each row l: the varying input's effect over one step."""
         if self.inputs is not None:
-            return self.inputs.support_function(direction)
-        return self.delta * self.U0.support_function(direction) + float(
-            np.abs(direction) @ self.step)
+            return _supports(self.inputs, directions)
+        return self.delta * _supports(self.U0, directions) + np.abs(directions) @ self.step
 
     @staticmethod
     def of(A: np.ndarray, X0: ConvexSet, U: ConvexSet, delta: float) -> "Discretisation":
@@ -140,7 +139,7 @@ class Discretisation:
         first = np.minimum(alpha, _apply(chord, _largest(field_set.linear_map(A))) + varying)
         step = np.minimum(beta, varying)
         low, high = -first, first
-        if delta * a > 1:
+        if delta * _spectral_radius(np.abs(A)) > STIFF:
             # stiff step: the sampled flow bounds the chord's distance, and the input's
             # effect int e^{As} u0 lies in [-W|U0|, W|U0|]; measured from the mean of u0
             # over the step (the reference of the boxes above) it is W|U0| + delta |U0| off
@@ -217,6 +216,17 @@ def _moments(A: np.ndarray, G: np.ndarray, delta: float) -> Zonotope | None:
     return Zonotope(np.zeros(n), np.hstack(blocks)).reduce(MOMENT_ORDER)
 
 
+STIFF = 0.5
+"""Steps with delta rho(|A|) above this also take the sampled bound of the first set
+(:func:`_sampled_chord`); below it the Phi2 series converges fast and is as tight."""
+
+
+def _spectral_radius(M: np.ndarray) -> float:
+    """rho(M), numerically: it only chooses between sound bounds and sets a grid's size,
+    so its rounding does not matter."""
+    return float(np.max(np.abs(np.linalg.eigvals(M)), initial=0.0))
+
+
 EXACT_CHORD_BUDGET = 2_000_000
 """Up to this many (samples x states x generators), the chord's distance is bounded
 sample by sample on the zonotope X0 itself; above, through the interval matrix of M."""
@@ -250,7 +260,7 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     At = np.zeros((n + 1, n + 1))
     At[:n, :n], At[:n, n] = A, u
     magnitude = np.abs(At)
-    rho = float(np.max(np.abs(np.linalg.eigvals(magnitude))))
+    rho = _spectral_radius(magnitude)
     samples = min(MAX_CHORD_SAMPLES, max(1, int(math.ceil(delta * rho / CHORD_SAMPLE))))
     h = delta / samples
     E = expm(At * h)
@@ -341,6 +351,29 @@ class Flowpipe:
         return float(np.max(values[first:last + 1]))
 
 
+def _powers(PhiT: np.ndarray, d: np.ndarray, count: int) -> np.ndarray:
+    """The rows (Phi')^k d for k = 0..count-1."""
+    ells = np.empty((count, d.size))
+    ells[0] = d
+    for k in range(1, count):
+        ells[k] = PhiT @ ells[k - 1]
+    return ells
+
+
+def _supports(region: ConvexSet, directions: np.ndarray) -> np.ndarray:
+    """rho(l, region) for each row l of ``directions``: a few array operations for boxes
+    and zonotopes (in blocks of rows, to bound the memory), one call per row else."""
+    if isinstance(region, Box):
+        return directions @ region.center + np.abs(directions) @ region.radius
+    if isinstance(region, Zonotope):
+        out = np.empty(directions.shape[0])
+        for i in range(0, directions.shape[0], 2048):
+            block = directions[i:i + 2048]
+            out[i:i + 2048] = block @ region.c + np.abs(block @ region.G).sum(axis=1)
+        return out
+    return np.array([region.support_function(row) for row in directions])
+
+
 def _check(A, X0: ConvexSet, U: ConvexSet) -> np.ndarray:
     A = np.atleast_2d(np.asarray(A, dtype=float))
     if A.shape[0] != A.shape[1] or X0.dim != A.shape[0] or U.dim != A.shape[0]:
@@ -355,20 +388,15 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
     PhiT, U0 = disc.Phi.T, disc.U0
 
     def support(d: np.ndarray) -> np.ndarray:
-        values = np.empty(steps)
-        ell = d.copy()          # (Phi')^k d
-        inputs = 0.0            # sum_{i<k} rho((Phi')^i d, V)
-        for k in range(steps):
-            moved = PhiT @ ell
-            drift = float(ell @ disc.drift)
-            hull_input = drift + delta * U0.support_function(ell)
-            omega0 = max(X0.support_function(ell), X0.support_function(moved) + hull_input) \
-                + float(ell @ disc.first_centre + np.abs(ell) @ disc.first)
-            values[k] = omega0 + inputs
-            # the input term picked up between step k and k+1: rho(Phi'^k d, V)
-            inputs += drift + disc.input_support(ell)
-            ell = moved
-        return values
+        ells = _powers(PhiT, d, steps + 1)          # (Phi')^k d, k = 0..steps
+        ell, moved = ells[:-1], ells[1:]
+        drift = ell @ disc.drift
+        hull_input = drift + delta * _supports(U0, ell)
+        omega0 = np.maximum(_supports(X0, ell), _supports(X0, moved) + hull_input) \
+            + ell @ disc.first_centre + np.abs(ell) @ disc.first
+        # the input term picked up between step k and k+1 is rho(Phi'^k d, V)
+        picked = drift + disc.input_supports(ell)
+        return omega0 + np.concatenate([[0.0], np.cumsum(picked)[:-1]])
 
     return Flowpipe(delta, steps, support)
 
@@ -425,12 +453,8 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     PhiT = disc.Phi.T
 
     def support(d: np.ndarray) -> np.ndarray:
-        values = np.empty(steps)
-        ell, inputs = d.copy(), 0.0
-        for k in range(steps):
-            values[k] = omega0.support_function(ell) + inputs
-            inputs += V.support_function(ell)
-            ell = PhiT @ ell
-        return values
+        ell = _powers(PhiT, d, steps)
+        picked = _supports(V, ell)
+        return _supports(omega0, ell) + np.concatenate([[0.0], np.cumsum(picked)[:-1]])
 
     return Flowpipe(delta, steps, support, sets if keep_sets else None, end)
