@@ -5,7 +5,7 @@ Reads the models in place from the SpaceEx benchmark folder (default
 benchmarks/spaceex.py, and runs hhv's support-function (LGG09) and zonotope
 (GLGM06) flowpipes, sound in dense time with time-varying inputs:
 
-- helicopter28: T = 30, bound on x8 (step 0.01; reported for the whole horizon);
+- helicopter28: T = 30, bound on x8 at steps 0.01 and 0.1 (for the whole horizon);
 - building48 (BLDF01): T = 1 and T = 20, bound on y = x25; BDS01 asks x25 <= 5.1e-3;
 - iss270 (ISSF01): T = 20, bound on y3; ISS01 asks |y3| <= 7e-4.
 
@@ -58,7 +58,8 @@ CORAPY_PACKAGES = ["numpy==2.3.1", "scipy==1.16.0", "cvxpy==1.6.6", "clarabel==0
                    "matplotlib", "cvxopt", "ecos", "shapely", "sympy"]
 #: The instances CORApy's reach runs on. On ISS it runs its verify instead (CORApy-SF:
 #: reachavoid:supportFunc, its ARCH method, with its own steps), on |y3| <= limit.
-CORAPY_RUNS = ("helicopter28 x8", "building48 x25, T=1", "building48 x25, T=20")
+CORAPY_RUNS = ("helicopter28 x8", "helicopter28 x8, 0.1", "building48 x25, T=1",
+               "building48 x25, T=20")
 CORAPY_VERIFY = ("iss270 y3, T=20",)
 
 #: (name, model, scenario, horizon, step, output: ("x", index) or ("y", row), limit, algorithms)
@@ -68,6 +69,8 @@ PEER_STEP = {"iss270 y3, T=20": 0.1}
 INSTANCES = [
     ("helicopter28 x8", "helicopter28/heli.xml", "helicopter28/x8_over_time.cfg", 30.0, 0.01,
      ("x", 7), None, ("support", "zonotope")),
+    ("helicopter28 x8, 0.1", "helicopter28/heli.xml", "helicopter28/x8_over_time.cfg", 30.0,
+     0.1, ("x", 7), None, ("support", "zonotope")),
     ("building48 x25, T=1", "building48/BLDF01.xml", "building48/BLDF01-BDS01.cfg", 1.0,
      0.0025, ("y", 0), 5.1e-3, ("support", "zonotope")),
     ("building48 x25, T=20", "building48/BLDF01.xml", "building48/BLDF01-BDS01.cfg", 20.0,
