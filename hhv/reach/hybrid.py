@@ -141,19 +141,36 @@ def _rows(halfspaces, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _cut(region: Zonotope, rows) -> Zonotope | None:
     """The zonotope cut by each half-space of ``rows`` (:func:`_rows`) that it crosses
-    (None if one excludes it); the same object when it crosses none."""
+    (None if one excludes it); the same object when it crosses none.
+
+    As in ``Zonotope.intersect_halfspace``, each crossing row narrows the interval of
+    every generator's factor xi_j in [-1, 1] (interval propagation, one row after the
+    other on the narrowed box), and the zonotope over the final box is built once."""
     H, b = rows
     if not b.size:
         return region
-    spread = np.abs(H @ region.G).sum(axis=1)
+    W = H @ region.G
     centre = H @ region.c
+    spread = np.abs(W).sum(axis=1)
     if np.any(centre - spread > b):
         return None
-    for i in np.flatnonzero(centre + spread > b):
-        region = region.intersect_halfspace(H[i], b[i])
-        if region is None:
+    crossing = np.flatnonzero(centre + spread > b)
+    if not crossing.size:
+        return region
+    low, high = -np.ones(W.shape[1]), np.ones(W.shape[1])
+    for i in crossing:
+        w = W[i]
+        least = np.minimum(w * low, w * high)           # each term's least value
+        slack = b[i] - centre[i] - least.sum()          # b - min of a.x over the box
+        if slack < 0:
             return None
-    return region
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # w_j xi_j <= slack + least_j: the far end of xi_j (tiny weights leave it)
+            bound = (slack + least) / w
+        high = np.where(w > 0, np.minimum(high, bound), high)
+        low = np.where(w < 0, np.maximum(low, bound), low)
+    middle, radius = (low + high) / 2, (high - low) / 2
+    return Zonotope.trusted(region.c + region.G @ middle, region.G * radius)
 
 
 def _clock(a, A: np.ndarray, start: Zonotope, U: Zonotope) -> tuple[float, float] | None:

@@ -6,7 +6,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
-from hhv.sets import Box, Point
+from hhv.sets import Box, Point, Zonotope
 
 ONE = np.array([1.0])
 
@@ -105,3 +105,25 @@ def test_a_clock_guard_is_taken_at_its_instant_from_the_time_point_set():
     assert start.high[0] <= 2 * np.exp(-1) * 1.001
     first = next(p for p in result.pieces if p.mode == "a")
     assert len(first.sets) * first.delta == pytest.approx(1.0)
+
+
+def test_cut_keeps_every_point_of_the_intersection():
+    """Points of a random zonotope that satisfy every half-space (found by sampling its
+    factors) lie in the cut zonotope; a half-space that excludes the zonotope gives None."""
+    from hhv.reach.hybrid import _cut, _rows
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        n, m = int(rng.integers(2, 5)), int(rng.integers(2, 8))
+        Z = Zonotope(rng.normal(size=n), rng.normal(size=(n, m)))
+        rows = [(rng.normal(size=n), float(rng.normal())) for _ in range(3)]
+        cut = _cut(Z, _rows(rows, n))
+        points = Z.c[:, None] + Z.G @ rng.uniform(-1, 1, size=(m, 400))
+        inside = np.all([a @ points <= b for a, b in rows], axis=0)
+        if cut is None:
+            assert not inside.any()
+            continue
+        for x in points[:, inside].T:
+            assert cut.contains(x, tol=1e-9)
+    a = np.ones(2)
+    assert _cut(Zonotope(np.zeros(2), np.eye(2)), _rows([(a, -3.0)], 2)) is None
