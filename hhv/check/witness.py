@@ -135,9 +135,9 @@ def _run(path, edges, entries, plan, a, limit, x0, dt, samples=None, states=None
     Returns ("found", ((time, value, mode), disturbance segments, entry times)) at
     the first instant past the limit, ("blocked", None) when an invariant or a guard
     fails before it (not a run of the model), or ("none", None) when the run stays
-    below the limit. With ``samples`` (per visit,
-    planned times), the states at those times are appended to ``states`` and a
-    broken invariant does not stop the simulation (the verdict stays "blocked")."""
+    below the limit. With ``samples`` (per visit, planned times), the states over
+    the grid step that ends at each are appended to ``states`` (an n x 5 array), and
+    a broken invariant does not stop the simulation (the verdict stays "blocked")."""
     tol = WITNESS_TOL * max(1.0, abs(limit))
     blocked = False
     segments = []

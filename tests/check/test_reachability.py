@@ -81,6 +81,19 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
     assert "assume-guarantee rounds" in attitude.message and "argument" in attitude.message
 
 
+def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
+    """The spec's composed flows (``flows``: state name -> expression) evaluated at
+    ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
+    from hhv.model.expr import evaluate
+
+    out, o = np.zeros(size), 0
+    for name, dim in layout:
+        if name in flows:
+            out[o:o + dim] = evaluate(flows[name], values)[:, 0]
+        o += dim
+    return out
+
+
 def _replay(model, witness) -> np.ndarray:
     """The state at the witness' time, from its initial state, run and disturbance,
     integrated with solve_ivp on the spec's composed flows (evaluate()) and jumping by
@@ -109,12 +122,7 @@ def _replay(model, witness) -> np.ndarray:
             values[name] = bounds[name].center + bounds[name].radius * np.asarray(
                 xi[o:o + dim])
             o += dim
-        out, o = np.zeros_like(y), 0
-        for name, dim in layout:
-            if name in flows:
-                out[o:o + dim] = evaluate(flows[name], values)[:, 0]
-            o += dim
-        return out
+        return _stacked_flow(flows, layout, values, y.size)
 
     y = np.array(witness["initial_state"], dtype=float)
     run, segments = witness["run"], witness["disturbance"]
@@ -274,7 +282,6 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
     from hhv.check.reachability import _Linearised, _reach
     from hhv.compose.product import composed_flows
     from hhv.lang.loader import load
-    from hhv.model.expr import evaluate
 
     for name in ("plant.hhv", "plant.toml"):
         (tmp_path / name).write_text((specs_dir / name).read_text())
@@ -309,12 +316,7 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
                 values[name] = y[o:o + dim]
                 o += dim
             values.update(gusts[int(np.searchsorted(switches, t))])
-            out, o = np.zeros_like(y), 0
-            for name, dim in layout:
-                if name in flows:
-                    out[o:o + dim] = evaluate(flows[name], values)[:, 0]
-                o += dim
-            return out
+            return _stacked_flow(flows, layout, values, y.size)
 
         times = np.linspace(0.0, prop.horizon * (1 - 1e-9), 25)
         solution = solve_ivp(rhs, (0.0, prop.horizon), y, t_eval=times, rtol=1e-10,
