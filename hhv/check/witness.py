@@ -54,7 +54,8 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows, horizon: float,
     """A simulated run that breaks a row (atom, a, limit) of the property, or None.
 
     Every visit of ``guide`` (a HybridFlowpipe) whose sets pass a row's limit is a
-    candidate, the largest excess first, up to WITNESS_TRIES of them; each is traced
+    candidate: the shortest paths of visits first (the simplest runs), the largest
+    excess first among equals, up to WITNESS_TRIES of them; each is traced
     back through the jumps that started it (each at its earliest time). ``modes``
     maps a mode name to the analysis' mode (its flow, enclosure and invariant);
     ``layout`` names the stacked states and disturbances for the report.
@@ -73,7 +74,7 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows, horizon: float,
         r = int(np.argmax(excess))
         if excess[r] >= 0:
             candidates.append((float(excess[r]), over[r], piece))
-    candidates.sort(key=lambda c: -c[0])
+    candidates.sort(key=lambda c: (len(_chain(c[2])), -c[0]))
     programs = [LP_TRIES]           # visits left that may get the linear program
     for _excess, i, piece in candidates[:WITNESS_TRIES]:
         found = _witness_through(modes, starts, rows[i], piece, horizon, layout, programs)
@@ -86,9 +87,7 @@ def _witness_through(modes, starts, row, piece, horizon, layout, programs):
     """The witness along the path of visits that ends in ``piece``, or None;
     ``programs[0]`` counts down the linear programs still allowed."""
     atom, a, limit = row
-    chain = [piece]
-    while chain[0].origin is not None:
-        chain.insert(0, chain[0].origin[0])
+    chain = _chain(piece)
     entries = [0.0]
     for later in chain[1:]:
         entries.append(entries[-1] + later.origin[2])
@@ -127,6 +126,15 @@ def _witness_through(modes, starts, row, piece, horizon, layout, programs):
             "disturbance_layout": [[name, dim] for name, dim in layout["disturbances"]],
             "note": "w = centre + radius * xi over each disturbance's bound, held from "
                     "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
+
+
+def _chain(piece) -> list:
+    """The visits from an initial one to ``piece``, through the jumps that started each
+    (a joined start through its earliest)."""
+    chain = [piece]
+    while chain[0].origin is not None:
+        chain.insert(0, chain[0].origin[0])
+    return chain
 
 
 def _run(path, edges, entries, plan, a, limit, x0, dt, samples=None, states=None):
