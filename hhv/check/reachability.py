@@ -21,7 +21,7 @@ open, the product becomes linear hybrid automata for
 ``always P`` is proved when every linear constraint of P (a conjunction) holds on
 every reachable set up to the property's horizon, and the search was complete
 (no jump bound cut it short). It is violated when a simulated run of the model's
-own flows breaks it (:func:`_witness`). Anything else is unknown, with the reason.
+own flows breaks it (:func:`hhv.check.witness.find_witness`). Anything else is unknown, with the reason.
 docs/reachability.md, section 4, is the description.
 """
 

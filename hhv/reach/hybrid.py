@@ -5,7 +5,7 @@ a.x <= b; an edge has a guard (half-spaces) and an affine reset x := M x + c. Fr
 each initial (mode, set), :func:`reach_hybrid` computes the zonotope flowpipe of
 :func:`hhv.reach.linear.reach_zonotope` and
 
-* cuts every set by the invariant (``Zonotope.intersect_halfspace``): a state is in
+* cuts every set by the invariant (``Zonotope.intersect_halfspaces``): a state is in
   a mode only while its invariant holds;
 * stops the flowpipe at the first set that lies wholly outside the invariant
   (every trajectory has left by then). This is where a mode is left: unlike
@@ -140,37 +140,10 @@ def _rows(halfspaces, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _cut(region: Zonotope, rows) -> Zonotope | None:
-    """The zonotope cut by each half-space of ``rows`` (:func:`_rows`) that it crosses
-    (None if one excludes it); the same object when it crosses none.
-
-    As in ``Zonotope.intersect_halfspace``, each crossing row narrows the interval of
-    every generator's factor xi_j in [-1, 1] (interval propagation, one row after the
-    other on the narrowed box), and the zonotope over the final box is built once."""
+    """The zonotope cut by the half-spaces ``rows`` (:func:`_rows`); None if they
+    exclude it, the same object when it crosses none."""
     H, b = rows
-    if not b.size:
-        return region
-    W = H @ region.G
-    centre = H @ region.c
-    spread = np.abs(W).sum(axis=1)
-    if np.any(centre - spread > b):
-        return None
-    crossing = np.flatnonzero(centre + spread > b)
-    if not crossing.size:
-        return region
-    low, high = -np.ones(W.shape[1]), np.ones(W.shape[1])
-    for i in crossing:
-        w = W[i]
-        least = np.minimum(w * low, w * high)           # each term's least value
-        slack = b[i] - centre[i] - least.sum()          # b - min of a.x over the box
-        if slack < 0:
-            return None
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # w_j xi_j <= slack + least_j: the far end of xi_j (tiny weights leave it)
-            bound = (slack + least) / w
-        high = np.where(w > 0, np.minimum(high, bound), high)
-        low = np.where(w < 0, np.maximum(low, bound), low)
-    middle, radius = (low + high) / 2, (high - low) / 2
-    return Zonotope.trusted(region.c + region.G @ middle, region.G * radius)
+    return region.intersect_halfspaces(H, b) if b.size else region
 
 
 def _clock(a, A: np.ndarray, start: Zonotope, U: Zonotope) -> tuple[float, float] | None:

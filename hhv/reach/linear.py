@@ -94,10 +94,10 @@ class Discretisation:
     Phi: np.ndarray
     drift: np.ndarray
     U0: ConvexSet
+    first_centre: np.ndarray
     first: np.ndarray
     step: np.ndarray
     inputs: Zonotope | None = None
-    first_centre: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def input_supports(self, directions: np.ndarray) -> np.ndarray:
         """rho(l, V - drift) for each row l: the varying input's effect over one step."""
@@ -157,8 +157,8 @@ class Discretisation:
         inputs = None
         if Z0 is not None and delta * _norm(A) <= 0.5 * MAX_SUBSTEPS:
             inputs = _moments(A, Z0.G, delta)
-        return Discretisation(delta, Phi, phi1 @ centre, U0, first, step, inputs,
-                              first_centre)
+        return Discretisation(delta, Phi, phi1 @ centre, U0, first_centre, first, step,
+                              inputs)
 
 
 MOMENT_ORDER = 5.0
@@ -265,19 +265,19 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     h = delta / samples
     E = expm(At * h)
     spread = expm(magnitude * h) - np.eye(n + 1)
-    jump = expm(At * delta)[:n] - np.eye(n + 1)[:n]
+    jump = expm(At * delta)[:n] - np.eye(n + 1)[:n]          # Phi~ - I
     growth = spread[:n, :n] + np.eye(n)          # e^{|A| h}
     size = np.concatenate([_largest(X0), [1.0]])  # |X~0|
     Z = to_zonotope(X0)
     exact = Z is not None and samples * n * (Z.G.shape[1] + 1) <= EXACT_CHORD_BUDGET
     if exact:
         c, G = np.append(Z.c, 1.0), np.vstack([Z.G, np.zeros((1, Z.G.shape[1]))])
-    flow = np.eye(n + 1)
+    flow, identity = np.eye(n + 1), np.eye(n + 1)[:n]
     low, high = np.zeros(n), np.zeros(n)
     Mlo, Mhi = np.zeros((n, n + 1)), np.zeros((n, n + 1))
     W = np.zeros((n, n))
     for j in range(samples):
-        M = flow[:n] - np.eye(n + 1)[:n] - (j * h / delta) * jump
+        M = flow[:n] - identity - (j * h / delta) * jump
         ahead = M - (h / delta) * jump
         magnitude_j = np.abs(flow[:n])
         slack = magnitude_j @ spread

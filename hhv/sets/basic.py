@@ -171,27 +171,39 @@ class Zonotope(ConvexSet):
         return Zonotope.trusted(self.c, np.hstack([self.G[:, large], box]))
 
     def intersect_halfspace(self, a, b: float) -> "Zonotope | None":
-        """An enclosing zonotope of {x in Z : a.x <= b}, or None when that is empty.
+        """An enclosing zonotope of {x in Z : a.x <= b}, or None when that is empty
+        (:meth:`intersect_halfspaces` with one row; exact interval propagation)."""
+        return self.intersect_halfspaces(self._direction(a)[None, :], np.array([float(b)]))
 
-        In the generator space, a.x = a.c + sum_j (a.g_j) xi_j with xi in [-1, 1]^m.
-        Each xi_j's interval is narrowed by the constraint (interval propagation,
-        exact for one constraint); the zonotope over the narrowed box contains every
-        point of the intersection.
+    def intersect_halfspaces(self, H: np.ndarray, b: np.ndarray) -> "Zonotope | None":
+        """An enclosing zonotope of {x in Z : H x <= b}, or None when it is empty; the
+        same object when Z lies inside every half-space.
+
+        In the generator space, h_i.x = h_i.c + sum_j w_ij xi_j with xi in [-1, 1]^m.
+        Each row that Z crosses narrows the interval of every xi_j (interval
+        propagation: w_ij xi_j <= b_i - h_i.c - sum_{k != j} min w_ik xi_k, exact for
+        one row), one row after the other on the narrowed box; the zonotope over the
+        final box contains every point of the intersection.
         """
-        a = self._direction(a)
-        weights = a @ self.G
-        slack = b - a @ self.c + np.abs(weights).sum()  # b - (min of a.x over Z)
-        if slack < 0:
+        W = H @ self.G
+        centre = H @ self.c
+        spread = np.abs(W).sum(axis=1)
+        if np.any(centre - spread > b):
             return None
-        total = np.abs(weights).sum()
-        if slack >= 2 * total:
-            return self                      # the whole zonotope satisfies a.x <= b
-        low, high = -np.ones(weights.size), np.ones(weights.size)
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            # w xi_j <= slack - |w| with the other terms at their least: xi_j's far end
-            far = slack / np.abs(weights) - 1.0   # tiny weights leave xi_j free (inf)
-        high = np.where(weights > 0, np.minimum(1.0, far), high)
-        low = np.where(weights < 0, np.maximum(-1.0, -far), low)
+        crossing = np.flatnonzero(centre + spread > b)
+        if not crossing.size:
+            return self
+        low, high = -np.ones(W.shape[1]), np.ones(W.shape[1])
+        for i in crossing:
+            w = W[i]
+            least = np.minimum(w * low, w * high)        # each term's least value
+            slack = b[i] - centre[i] - least.sum()       # b - min of h_i.x over the box
+            if slack < 0:
+                return None
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                bound = (slack + least) / w              # xi_j's far end (tiny w: free)
+            high = np.where(w > 0, np.minimum(high, bound), high)
+            low = np.where(w < 0, np.maximum(low, bound), low)
         middle, radius = (low + high) / 2, (high - low) / 2
         return Zonotope.trusted(self.c + self.G @ middle, self.G * radius)
 
