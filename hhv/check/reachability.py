@@ -33,12 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import find_witness
+from hhv.check.witness import Row, find_witness
 from hhv.compose.product import ProductEdge, _Context, compose, composed_flows
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
     atom_polynomial
-from hhv.model.property import Property, PropertyKind, conjuncts
+from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKind, \
+    conjuncts
 from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
@@ -207,6 +208,7 @@ class _Mode:
     U: Zonotope
     invariant: tuple
     enclosure: FlowEnclosure | None
+    parts: tuple[str, ...]    # the component modes of the product mode
 
     def linear(self, ranges: dict | None) -> LinearMode:
         """The mode's linear flow: exact when it has no atoms; else the enclosure's
@@ -231,8 +233,8 @@ def _ranges(flowpipe, mode: _Mode) -> dict | None:
     """The range of each of the enclosure's forms over the mode's reachable sets."""
     forms = mode.enclosure.forms()
     D = np.array([f.a for f in forms])
-    high, _ = flowpipe.bounds(D, mode=mode.name)
-    low, _ = flowpipe.bounds(-D, mode=mode.name)
+    high, _ = flowpipe.bounds(D, modes={mode.name})
+    low, _ = flowpipe.bounds(-D, modes={mode.name})
     if not np.all(np.isfinite(high)):
         return None
     return {f.key: (-lo + f.b, hi + f.b) for f, lo, hi in zip(forms, low, high)}
@@ -326,7 +328,7 @@ def _always_rows(model: Model, linear: "_Linearised") -> set[bytes]:
     for prop in model.properties:
         if prop.kind is not PropertyKind.ALWAYS or prop.system != linear.system.name:
             continue
-        for atom in conjuncts(prop.predicate):
+        for atom in _atoms(prop.predicate):
             if not isinstance(atom, LinearConstraint):
                 continue
             for form, limit, _strict in atom.bounds():
@@ -361,7 +363,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
                 a.modes[mode[i]].invariant.atoms,
                 lambda e, i=i, m=mode: linear.context.qualified(i, e, m))
         invariant = [(a, b) for a, b in invariant if _row_key(a, b) not in requirements]
-        modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure))
+        modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure, mode))
     edges = [linear.edge(e) for e in product.edges]
     initial = []
     for mode in product.initial:
@@ -370,7 +372,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
             raise _Unsupported("the system starts with a chain of instantaneous edges")
         initial.append((_mode_name(mode), _initial_set(linear, raw)))
     if small_angle:
-        modes = [_Mode(m.name, *_small_angle(m), m.invariant, None) for m in modes]
+        modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts) for m in modes]
     if any(m.enclosure is not None for m in modes):
         outcome = _enclosed_reach(modes, edges, initial, horizon, step)
     else:
@@ -383,45 +385,131 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     return outcome
 
 
+def _atoms(predicate) -> list:
+    """The atoms of the predicate (below its and, or, not), in order."""
+    if isinstance(predicate, (And, Or)):
+        return [a for p in predicate.operands for a in _atoms(p)]
+    if isinstance(predicate, Not):
+        return _atoms(predicate.operand)
+    return [predicate]
+
+
+def _is_mode_formula(part) -> bool:
+    if isinstance(part, (And, Or)):
+        return all(_is_mode_formula(p) for p in part.operands)
+    if isinstance(part, Not):
+        return _is_mode_formula(part.operand)
+    return isinstance(part, ModePredicate)
+
+
+def _holds(formula, parts: tuple[str, ...], index: dict[str, int]) -> bool:
+    """The mode formula in the product mode whose component modes are ``parts``."""
+    if isinstance(formula, And):
+        return all(_holds(p, parts, index) for p in formula.operands)
+    if isinstance(formula, Or):
+        return any(_holds(p, parts, index) for p in formula.operands)
+    if isinstance(formula, Not):
+        return not _holds(formula.operand, parts, index)
+    return parts[index[formula.component]] in formula.modes
+
+
+def _condition_text(formula) -> str:
+    """The text of a mode formula, for the report."""
+    if isinstance(formula, ModePredicate):
+        return formula.text
+    if isinstance(formula, Not):
+        return f"not {_condition_text(formula.operand)}"
+    joiner = " and " if isinstance(formula, And) else " or "
+    return "(" + joiner.join(_condition_text(p) for p in formula.operands) + ")"
+
+
+def _requirements(prop: Property, linear: "_Linearised", by_name: dict) -> list[Row] | None:
+    """The rows of ``always P``: P is a conjunction whose parts are linear constraints
+    (required everywhere) or ``M implies C`` (``not M or C``: C, a conjunction of
+    linear constraints, required in the product modes where the mode formula M
+    holds); None when P has another shape."""
+    rows = []
+    for part in conjuncts(prop.predicate):
+        condition, modes, body = "", None, part
+        if isinstance(part, Or):
+            modal = [p for p in part.operands if _is_mode_formula(p)]
+            rest = [p for p in part.operands if not _is_mode_formula(p)]
+            if len(rest) != 1:
+                return None
+            body = rest[0]
+            premise = [p.operand if isinstance(p, Not) else Not(p) for p in modal]
+            modes = frozenset(name for name, m in by_name.items()
+                              if all(_holds(p, m.parts, linear.context.index)
+                                     for p in premise))
+            condition = " where " + " and ".join(_condition_text(p) for p in premise)
+        atoms = conjuncts(body)
+        if not all(isinstance(a, LinearConstraint) for a in atoms):
+            return None
+        rows += [Row(atom.text + condition, linear.matrix(form)[0], limit, modes)
+                 for atom in atoms for form, limit, _strict in atom.bounds()]
+    return rows
+
+
+def _bounds(flowpipe, rows: list[Row], horizon: float) -> tuple[np.ndarray, list]:
+    """Each row's bound over [0, horizon] in its modes, and where it is attained."""
+    bounds, where = np.full(len(rows), -np.inf), [None] * len(rows)
+    for modes in {row.modes for row in rows}:
+        chosen = [i for i, row in enumerate(rows) if row.modes == modes]
+        found, at = flowpipe.bounds(np.array([rows[i].a for i in chosen]), 0.0, horizon,
+                                    modes)
+        for i, value, place in zip(chosen, found, at):
+            bounds[i], where[i] = value, place
+    return bounds, where
+
+
+_SHAPE = ("this analysis handles a conjunction of linear constraints on states, each "
+          "required everywhere or where a mode formula holds ('Comp in mode implies ...')")
+
+
 def check_always(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
-    atoms = conjuncts(prop.predicate)
-    if not all(isinstance(a, LinearConstraint) for a in atoms):
-        return _result(model, prop, Verdict.UNKNOWN, start, "this analysis handles a "
-                       "conjunction of linear constraints on states")
+    if not all(isinstance(a, (LinearConstraint, ModePredicate))
+               for a in _atoms(prop.predicate)):
+        return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
     if prop.horizon is None:
         return _result(model, prop, Verdict.UNKNOWN, start, "give the property a horizon "
                        "(with { horizon = ...; }): the reachability analysis is bounded")
     try:
         linear = _Linearised(model, prop)
-        rows = [(atom, linear.matrix(form)[0], limit)
-                for atom in atoms for form, limit, _strict in atom.bounds()]
         step = prop.step or prop.horizon / 1000
         outcome = _reach(model, linear, prop.horizon, step, prop.linearised)
+        flowpipe, rounds, why, probe, by_name, starts = outcome
+        rows = _requirements(prop, linear, by_name)
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
-    flowpipe, rounds, why, probe, by_name, starts = outcome
-    D = np.array([a for _atom, a, _limit in rows])
+    if rows is None:
+        return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
     guide = flowpipe if flowpipe is not None else probe
-    bounds, where = guide.bounds(D, 0.0, prop.horizon)
+    bounds, where = _bounds(guide, rows, prop.horizon)
     report, worst = [], None
-    for (atom, _a, limit), bound, at in zip(rows, bounds, where):
-        margin = limit - float(bound)
-        entry = {"constraint": atom.text, "bound": float(bound), "limit": limit,
-                 "margin": margin}
-        if at is not None:
-            piece, k = at
-            entry["mode"] = piece.mode
-            entry["time_s"] = list(piece.window(k))
-            entry["time_in_mode_s"] = [k * piece.delta, (k + 1) * piece.delta]
+    for row, bound, at in zip(rows, bounds, where):
+        if at is None:          # no reachable set in the row's modes
+            report.append({"constraint": row.text, "bound": None, "limit": row.limit,
+                           "margin": None, "note": "no reachable set where it applies"})
+            continue
+        margin = row.limit - float(bound)
+        piece, k = at
+        entry = {"constraint": row.text, "bound": float(bound), "limit": row.limit,
+                 "margin": margin, "mode": piece.mode, "time_s": list(piece.window(k)),
+                 "time_in_mode_s": [k * piece.delta, (k + 1) * piece.delta]}
         report.append(entry)
         if worst is None or margin < worst[1]["margin"]:
-            worst = (atom.text, entry)
-    within = all(e["margin"] > 1e-9 * max(1.0, abs(e["limit"])) for e in report)
+            worst = (row.text, entry)
+    within = all(e["margin"] > 1e-9 * max(1.0, abs(e["limit"])) for e in report
+                 if e["margin"] is not None)
     if flowpipe is not None and flowpipe.complete and within:
-        text, entry = worst
         how = (f" (nonlinear terms enclosed, {rounds} assume-guarantee rounds)"
                if rounds else "")
+        if worst is None:
+            return _result(model, prop, Verdict.PROVED, start, f"no reachable set up to "
+                           f"{prop.horizon:g} s is in a mode where it applies{how}", None,
+                           _certificate(flowpipe, step, rounds, report))
+        text, entry = worst
         return _result(model, prop, Verdict.PROVED, start, f"every reachable set up to "
                        f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
                        f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
@@ -435,7 +523,7 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{witness['mode']} (value {witness['value']:.4g}, limit "
                        f"{witness['limit']:.4g}): a simulation of "
                        + ("the small-angle model's flows" if prop.linearised else
-                          "the model's own (nonlinear) flows")
+                          "the model's own flows")
                        + " under the witness disturbance replays it",
                        witness["limit"] - witness["value"], witness=witness)
     if flowpipe is None:
@@ -448,7 +536,7 @@ def check_always(model: Model, prop: Property) -> Result:
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
-    text, entry = worst
+    text, entry = worst    # not None: a row that no set reaches cannot fail
     return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
                    f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
                    "step may help; no simulated witness of a violation was found", None,
@@ -456,8 +544,6 @@ def check_always(model: Model, prop: Property) -> Result:
 
 
 def _place(entry: dict) -> str:
-    if "mode" not in entry:
-        return ""
     low, high = entry["time_in_mode_s"]
     return f" in {entry['mode']}, {low:.4g}-{high:.4g} s after entering it"
 

@@ -25,6 +25,7 @@ small-angle model; for it, the search below is exact up to its time grid):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -49,31 +50,47 @@ LP_TRIES = 2
 program: each costs up to LP_ROUNDS solves and simulations of the whole run."""
 
 
-def find_witness(guide, bounds, modes: dict, starts: dict, rows, horizon: float,
-                 layout: dict) -> dict | None:
-    """A simulated run that breaks a row (atom, a, limit) of the property, or None.
+@dataclass(frozen=True)
+class Row:
+    """a.x < limit over the stacked states, required in the product modes ``modes``
+    (None: in every mode); ``text`` is the constraint as the spec writes it."""
 
-    Every visit of ``guide`` (a HybridFlowpipe) whose sets pass a row's limit is a
-    candidate: the shortest paths of visits first (the simplest runs), the largest
-    excess first among equals, up to WITNESS_TRIES of them; each is traced
-    back through the jumps that started it (each at its earliest time). ``modes``
-    maps a mode name to the analysis' mode (its flow, enclosure and invariant);
-    ``layout`` names the stacked states and disturbances for the report.
+    text: str
+    a: np.ndarray
+    limit: float
+    modes: frozenset[str] | None = None
+
+    def applies(self, mode: str) -> bool:
+        return self.modes is None or mode in self.modes
+
+
+def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], horizon: float,
+                 layout: dict) -> dict | None:
+    """A simulated run that breaks a row of the property, or None.
+
+    Every visit of ``guide`` (a HybridFlowpipe) whose sets pass the limit of a row
+    that applies in its mode is a candidate: the shortest paths of visits first (the
+    simplest runs), the largest excess first among equals, up to WITNESS_TRIES of
+    them; each is traced back through the jumps that started it (each at its
+    earliest time). ``modes`` maps a mode name to the analysis' mode (its flow,
+    enclosure and invariant); ``layout`` names the stacked states and disturbances
+    for the report.
     """
-    over = [i for i, (b, (_atom, _a, limit)) in enumerate(zip(bounds, rows)) if b >= limit]
+    over = [i for i, (b, row) in enumerate(zip(bounds, rows)) if b >= row.limit]
     if not over:
         return None
-    D = np.array([rows[i][1] for i in over])
-    limits = np.array([rows[i][2] for i in over])
     candidates = []
     for piece in guide.pieces:
-        if not piece.sets:
+        applying = [i for i in over if rows[i].applies(piece.mode)]
+        if not piece.sets or not applying:
             continue
+        D = np.array([rows[i].a for i in applying])
+        limits = np.array([rows[i].limit for i in applying])
         excess = np.max([D @ z.c + np.abs(D @ z.G).sum(axis=1) for z in piece.sets],
                         axis=0) - limits
         r = int(np.argmax(excess))
         if excess[r] >= 0:
-            candidates.append((float(excess[r]), over[r], piece))
+            candidates.append((float(excess[r]), applying[r], piece))
     candidates.sort(key=lambda c: (len(_chain(c[2])), -c[0]))
     programs = [LP_TRIES]           # visits left that may get the linear program
     for _excess, i, piece in candidates[:WITNESS_TRIES]:
@@ -86,7 +103,7 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows, horizon: float,
 def _witness_through(modes, starts, row, piece, horizon, layout, programs):
     """The witness along the path of visits that ends in ``piece``, or None;
     ``programs[0]`` counts down the linear programs still allowed."""
-    atom, a, limit = row
+    a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]
     for later in chain[1:]:
@@ -99,7 +116,7 @@ def _witness_through(modes, starts, row, piece, horizon, layout, programs):
     span = min(entries[-1] + (len(piece.sets) + 1) * max(piece.delta, dt), horizon) \
         - entries[-1]
     plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt)
-    status, run = _run(path, edges, entries, plan, a, limit, x0, dt)
+    status, run = _run(path, edges, entries, plan, row, x0, dt)
     if status == "blocked" and programs[0] > 0:
         programs[0] -= 1
         program = _Program(linears, edges, entries, a, x0, T, dt, span)
@@ -109,7 +126,7 @@ def _witness_through(modes, starts, row, piece, horizon, layout, programs):
             if xi is None:
                 break
             states = []
-            status, run = _run(path, edges, entries, program.plan(xi), a, limit, x0, dt,
+            status, run = _run(path, edges, entries, program.plan(xi), row, x0, dt,
                                program.samples, states)
             shift = program.shift(xi, states) if status == "blocked" else None
             if shift is None:
@@ -117,7 +134,7 @@ def _witness_through(modes, starts, row, piece, horizon, layout, programs):
     if status != "found":
         return None
     (time_s, value, mode_name), segments, times = run
-    return {"kind": "simulated run", "constraint": atom.text, "mode": mode_name,
+    return {"kind": "simulated run", "constraint": row.text, "mode": mode_name,
             "time_s": time_s, "value": value, "limit": limit,
             "run": [{"mode": v.mode, "from_s": t} for v, t in zip(chain, times)],
             "initial_state": x0.tolist(),
@@ -137,15 +154,17 @@ def _chain(piece) -> list:
     return chain
 
 
-def _run(path, edges, entries, plan, a, limit, x0, dt, samples=None, states=None):
+def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None):
     """Simulate the path under ``plan`` (per visit, cells (from, to, xi)).
 
     Returns ("found", ((time, value, mode), disturbance segments, entry times)) at
-    the first instant past the limit, ("blocked", None) when an invariant or a guard
+    the first instant past the row's limit in a mode where it applies,
+    ("blocked", None) when an invariant or a guard
     fails before it (not a run of the model), or ("none", None) when the run stays
     below the limit. With ``samples`` (per visit, planned times), the states over
     the grid step that ends at each are appended to ``states`` (an n x 5 array), and
     a broken invariant does not stop the simulation (the verdict stays "blocked")."""
+    a, limit = row.a, row.limit
     tol = WITNESS_TOL * max(1.0, abs(limit))
     blocked = False
     segments = []
@@ -170,7 +189,7 @@ def _run(path, edges, entries, plan, a, limit, x0, dt, samples=None, states=None
             if samples is not None:     # the states over each grid step that ends here
                 states.extend(sol.sol(np.clip(np.linspace(t - dt, t, 6)[1:] + delay, s0, s1))
                               for t in samples[j] if s0 + 1e-12 < t + delay <= s1 + 1e-12)
-            values = a @ sol.y
+            values = a @ sol.y if row.applies(mode.name) else np.full(sol.t.size, -np.inf)
             over = np.flatnonzero(values >= limit + tol)
             t_hit = None
             if over.size:                # the first instant past the limit, on the dense output

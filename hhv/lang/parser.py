@@ -469,6 +469,13 @@ class _ToAst(Transformer):
     def options(self, meta, children):
         return tuple(ast.Option(children[i], children[i + 1]) for i in range(0, len(children), 2))
 
+    def p_implies(self, meta, children):
+        """``P implies Q`` is ``not P or Q``."""
+        if len(children) == 1:
+            return children[0]
+        premise, conclusion = children
+        return ast.POr((ast.PNot(premise, premise.span), conclusion), self._s(meta))
+
     def p_or(self, meta, children):
         return children[0] if len(children) == 1 else ast.POr(tuple(children), self._s(meta))
 

@@ -40,6 +40,7 @@ horizon the result says so (``complete`` is False) and it is not a proof.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import networkx as nx
@@ -105,17 +106,19 @@ class HybridFlowpipe:
     def bound(self, direction, t0: float = 0.0, t1: float = math.inf,
               mode: str | None = None) -> float:
         """sup of d.x(t) over t in [t0, t1] (in ``mode`` if given); -inf if none reached."""
-        return float(self.bounds(np.atleast_2d(direction), t0, t1, mode)[0][0])
+        modes = None if mode is None else {mode}
+        return float(self.bounds(np.atleast_2d(direction), t0, t1, modes)[0][0])
 
     def bounds(self, directions: np.ndarray, t0: float = 0.0, t1: float = math.inf,
-               mode: str | None = None) -> tuple[np.ndarray, list]:
-        """For each row d of ``directions``: sup of d.x(t) over [t0, t1] (-inf if no
-        set is there) and where it is attained, as (piece, k) or None."""
+               modes: Collection[str] | None = None) -> tuple[np.ndarray, list]:
+        """For each row d of ``directions``: sup of d.x(t) over [t0, t1] in ``modes``
+        (every mode if None; -inf if no set is there) and where it is attained, as
+        (piece, k) or None."""
         D = np.asarray(directions, dtype=float)
         best = np.full(D.shape[0], -math.inf)
         where: list = [None] * D.shape[0]
         for piece in self.pieces:
-            if mode is not None and piece.mode != mode:
+            if modes is not None and piece.mode not in modes:
                 continue
             for k, region in enumerate(piece.sets):
                 low, high = piece.window(k)

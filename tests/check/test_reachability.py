@@ -71,6 +71,58 @@ def test_thermostat(tmp_path):
     assert found["open"].verdict is Verdict.UNKNOWN and "horizon" in found["open"].message
 
 
+MODAL = """\
+automaton Heater {
+  state x;
+  mode on  { flow { der(x) = -x + 2; } inv { x <= 1.5; } }
+  mode off { flow { der(x) = -x; } inv { x >= 0.5; } }
+  initial on { x in point(0.6); }
+  edge on -> off when x >= 1.5;
+  edge off -> on when x <= 0.5;
+}
+automaton Clock {
+  state t;
+  mode run { flow { der(t) = 1; } }
+  initial run { t in point(0); }
+}
+system Room = Heater || Clock;
+// x rises from 0.5 to 1.5 in on and falls back in off
+property range on Room: always (Heater in on implies Heater.x > 0.45)
+    and (Heater in off implies Heater.x < 1.55) with { horizon = 5 [s]; step = 0.01 [s]; };
+property falling on Room: always Heater in off implies Heater.x > 0.55
+    with { horizon = 5 [s]; step = 0.01 [s]; };
+property start on Room: always Heater in on implies Heater.x > 0.55
+    with { horizon = 5 [s]; step = 0.01 [s]; };
+property nowhere on Room: always (Heater in on and Heater in off implies Heater.x < 0)
+    with { horizon = 5 [s]; };
+property mixed on Room: always (Heater in on or Heater.x < 0 or Heater.x > 9)
+    with { horizon = 5 [s]; };
+"""
+
+
+def test_a_row_required_in_some_modes_only(tmp_path):
+    """``M implies C``: C is bounded over the sets of the modes where M holds, and a
+    witness must break it there: x = 0.5 ends off, and starts on after the jump."""
+    path = tmp_path / "modal.hhv"
+    path.write_text(MODAL)
+    found = {r.property: r for r in check_file(path)}
+    proved = found["range"]
+    assert proved.verdict is Verdict.PROVED, proved.message
+    low, high = proved.certificate["constraints"]
+    assert low["constraint"] == "Heater.x > 0.45 where Heater in on"
+    assert low["mode"] == "(on, run)" and high["mode"] == "(off, run)"
+    assert -low["bound"] <= 0.5 and high["bound"] >= 1.5   # the two switching points
+    # -x crosses -0.55 in off; on is entered at x = 0.5, already past it
+    for name, mode, value in (("falling", "(off, run)", -0.55), ("start", "(on, run)", -0.5)):
+        witness = found[name].witness
+        assert found[name].verdict is Verdict.VIOLATED and witness["mode"] == mode
+        assert abs(witness["value"] - value) < 1e-6
+    nowhere = found["nowhere"]    # no product mode has both: nothing to check
+    assert nowhere.verdict is Verdict.PROVED and "no reachable set" in nowhere.message
+    assert found["mixed"].verdict is Verdict.UNKNOWN
+    assert "mode formula" in found["mixed"].message
+
+
 def test_mission_is_unknown_with_the_reason(specs_dir):
     """Omega(Theta) is enclosed, but the yaw angle drifts in the vc modes (no heading
     hold): the assume-guarantee rounds cannot close, and the message says which
@@ -155,10 +207,11 @@ def _replay(model, witness) -> np.ndarray:
 
 
 def test_mission_findings_replay_on_the_spec_flows(repo_root):
-    """above_ground, yaw_rate and speed are violated. The witnesses of above_ground (a
-    Fault at 0, then Emergency in vc) and of speed (the whole mission up to the circle
-    task, every other row of Inv_R kept) are replayed here on the spec's own flows and
-    resets (:func:`_replay`), not on anything the analysis built."""
+    """above_ground, yaw_rate, speed and tracking are violated. The witnesses of
+    above_ground (a Fault at 0, then Emergency in vc), of speed (the whole mission up to
+    the circle task, every other row of Inv_R kept) and of tracking (up to the zigzag
+    task) are replayed here on the spec's own flows and resets (:func:`_replay`), not on
+    anything the analysis built."""
     from hhv.lang.loader import load
 
     path = repo_root / "docs" / "examples" / "mission_findings.hhv"
@@ -182,6 +235,23 @@ def test_mission_findings_replay_on_the_spec_flows(repo_root):
     vx = sum(d for _n, d in layout[:layout.index(["Regulation.x_in", 11])])
     y = _replay(load(path, import_root=repo_root), witness)
     assert abs(y[vx]) >= 3.5 - 1e-6
+
+    # tracking, required in pc: the zigzag task starts off its reference after Hover1
+    path = repo_root / "docs" / "examples" / "mission_tracking.hhv"
+    (result,) = check_file(path, import_root=repo_root)
+    assert result.verdict is Verdict.VIOLATED
+    witness = result.witness
+    assert witness["mode"] == "(PathZ_s, PathZ_p, pc)"
+    assert witness["constraint"].endswith("where Regulation in pc")
+    model = load(path, import_root=repo_root)
+    x = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])])
+    ref = sum(d for _n, d in layout[:layout.index(["OfflinePlanner.ref", 4])])
+    y = _replay(model, witness)
+    assert np.abs(y[x:x + 3] - y[ref:ref + 3]).max() >= 3.0 - 1e-6
+    for t in np.linspace(8.0, witness["time_s"], 4):  # attitude, flapping stay in Inv_R
+        before = dict(witness, time_s=float(t),
+                      run=[s for s in witness["run"] if s["from_s"] <= t])
+        assert np.abs(_replay(model, before)[vx + 4:vx + 8]).max() < np.pi / 6
 
 
 def test_an_equality_is_never_proved_from_one_side(tmp_path):

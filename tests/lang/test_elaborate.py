@@ -172,11 +172,16 @@ def test_membership_and_mode_predicates_in_properties(tmp_path):
         system W = Car || Clock;
         property a on W: always Car.p in box([-1; -3], [200; 3]);
         property b on W: always Car in m and not Clock in {n};
+        property c on W: always Car in m implies Clock.t < 1 [s] or Clock.t > 2 [s];
     """)
-    a, b = model.properties
+    a, b, c = model.properties
     assert isinstance(a.predicate, SetMembership)
     assert isinstance(b.predicate.operands[0], ModePredicate)
     assert b.predicate.operands[1].operand.modes == {"n"}
+    # `implies` binds loosest: not (Car in m) or (t < 1 or t > 2)
+    premise, conclusion = c.predicate.operands
+    assert isinstance(premise, Not) and premise.operand.modes == {"m"}
+    assert isinstance(conclusion, Or) and len(conclusion.operands) == 2
 
 
 def test_affine_forms_with_the_constant_on_the_right():
