@@ -37,9 +37,10 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
         elif result["method"].startswith("untimed product"):
             assert "untimed abstraction" in result["message"]
         elif result["method"].startswith("hybrid reachability"):
-            # the mission's Omega(Theta) is enclosed; the yaw angle's range in the vc
-            # modes keeps the enclosure from closing (docs/case-study.md)
-            assert result["verdict"] == "unknown" and "assume-guarantee" in result["message"]
+            # the mission's attitude and flapping: even the small-angle model's sets pass
+            # the limits, in Emergency (docs/case-study.md)
+            assert result["verdict"] == "unknown"
+            assert "small-angle model's sets already pass" in result["message"]
         else:
             assert result["method"].startswith("LMI")
             assert result["certificate"]["solver"] == "clarabel" or \

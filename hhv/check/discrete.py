@@ -24,14 +24,13 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass
-from functools import lru_cache
 
 from hhv.check.verdict import Result, Verdict
 from hhv.compose.product import (
     ModeTuple,
     Product,
     ProductEdge,
-    compose,
+    analysed_product,
     enabled_throughout_init,
     is_frozen,
     variable_layout,
@@ -54,11 +53,6 @@ from hhv.model.system import Model, System
 from hhv.sets.linear import Emptiness
 
 METHOD = "untimed product"
-
-
-@lru_cache(maxsize=32)
-def _product(system: System) -> Product:
-    return compose(system, explain=False)
 
 
 # ---------------------------------------------------------------------------------------
@@ -332,7 +326,7 @@ def _setup(model: Model, prop: Property, what: str):
     """The system, its collapsed product, the Kripke structure, the note every message
     starts with, and the method name."""
     system = model.system(prop.system)
-    product = _product(system)
+    product = analysed_product(system)
     return system, product, _Kripke(product), _abstraction_note(product), f"{METHOD}, {what}"
 
 

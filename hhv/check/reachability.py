@@ -34,7 +34,7 @@ import numpy as np
 
 from hhv.check.verdict import Result, Verdict
 from hhv.check.witness import Row, find_witness
-from hhv.compose.product import ProductEdge, _Context, compose, composed_flows
+from hhv.compose.product import ProductEdge, _Context, analysed_product, composed_flows
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
     atom_polynomial
@@ -233,8 +233,8 @@ def _ranges(flowpipe, mode: _Mode) -> dict | None:
     """The range of each of the enclosure's forms over the mode's reachable sets."""
     forms = mode.enclosure.forms()
     D = np.array([f.a for f in forms])
-    high, _ = flowpipe.bounds(D, modes={mode.name})
-    low, _ = flowpipe.bounds(-D, modes={mode.name})
+    both, _ = flowpipe.bounds(np.vstack([D, -D]), modes={mode.name})
+    high, low = both[:len(forms)], both[len(forms):]
     if not np.all(np.isfinite(high)):
         return None
     return {f.key: (-lo + f.b, hi + f.b) for f, lo, hi in zip(forms, low, high)}
@@ -255,10 +255,11 @@ def _inside(found: dict, assumed: dict) -> bool:
     return all(assumed[k][0] < low and high < assumed[k][1] for k, (low, high) in found.items())
 
 
-def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step):
+def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
     """Reachability with the nonlinear atoms enclosed, by assume-guarantee rounds.
 
-    Round 0 uses the small-angle model (no remainder). Each later round assumes
+    Round 0 is ``probe``, the small-angle model's flowpipe (no remainder). Each later
+    round assumes
     ranges for the enclosure's forms in every mode (the last round's, widened)
     and adds the remainder they imply. When every mode that the round reaches
     had an assumption and its computed ranges lie strictly inside it, the
@@ -267,26 +268,23 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step):
     enclosing linear system, so it lies in the computed sets, strictly inside
     the assumption, and by continuity (and because jumps land in computed sets)
     it stays inside a little beyond t: there is no such t. Returns (flowpipe,
-    rounds, "", probe) or (None, rounds, why, probe) when the rounds did not close;
-    ``probe`` is round 0's flowpipe (the small-angle model), which only guides the
-    search for a simulated witness.
+    rounds, "") or (None, rounds, why) when the rounds did not close.
     """
     assumed: dict[str, dict] = {}
     growth = []
-    probe = None
     for round_ in range(ROUNDS):
-        linear = [m.linear(assumed.get(m.name) if round_ else None) for m in modes]
-        flowpipe = reach_hybrid(linear, edges, initial, horizon, step, max_jumps=MAX_JUMPS)
-        if probe is None:
-            probe = flowpipe
-        reached = flowpipe.modes_reached()
-        found = {m.name: _ranges(flowpipe, m) for m in modes
-                 if m.enclosure is not None and m.name in reached}
+        if round_:
+            linear = [m.linear(assumed.get(m.name)) for m in modes]
+            flowpipe = reach_hybrid(linear, edges, initial, horizon, step,
+                                    max_jumps=MAX_JUMPS)
+        else:
+            flowpipe = probe
+        found = _all_ranges(flowpipe, modes)
         if any(r is None for r in found.values()):
-            return None, round_ + 1, "a range is unbounded", probe
+            return None, round_ + 1, "a range is unbounded"
         if round_ and all(name in assumed and _inside(r, assumed[name])
                           for name, r in found.items()):
-            return flowpipe, round_ + 1, "", probe
+            return flowpipe, round_ + 1, ""
         if round_:
             growth.append(max(_growth(r, assumed.get(name)) for name, r in found.items()))
             if growth[-1] > MAX_GROWTH or (len(growth) >= 2 and growth[-1] > 2
@@ -298,7 +296,14 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step):
     mode, label, (low, high) = widest
     return None, round_ + 1, (f"the ranges it assumes keep growing; the widest argument of "
                               f"a sine or cosine is {label} in [{low:.3g}, {high:.3g}] in "
-                              f"{mode.name}"), probe
+                              f"{mode.name}")
+
+
+def _all_ranges(flowpipe, modes: list[_Mode]) -> dict:
+    """The ranges of every reached mode's enclosure forms (mode name -> ranges)."""
+    reached = flowpipe.modes_reached()
+    return {m.name: _ranges(flowpipe, m) for m in modes
+            if m.enclosure is not None and m.name in reached}
 
 
 def _growth(found: dict, assumed: dict | None) -> float:
@@ -339,9 +344,66 @@ def _always_rows(model: Model, linear: "_Linearised") -> set[bytes]:
     return keys
 
 
+@dataclass
+class _Analysis:
+    """The reachability of a system's product for one horizon and step.
+
+    ``probe`` is the flowpipe of the small-angle model (every atom at zero
+    arguments): exact when the flows have no atoms, else round 0 of the
+    assume-guarantee iteration, which guides the witness search. The enclosed
+    rounds are run on demand, once (:meth:`enclosed`)."""
+
+    modes: list[_Mode]
+    edges: list
+    initial: list
+    horizon: float
+    step: float
+    probe: object
+    _enclosed: tuple | None = None
+    _zero_inside: bool | None = None
+
+    @property
+    def by_name(self) -> dict[str, _Mode]:
+        return {m.name: m for m in self.modes}
+
+    @property
+    def enclosing(self) -> bool:
+        return any(m.enclosure is not None for m in self.modes)
+
+    def enclosed(self) -> tuple:
+        """(flowpipe, rounds, why): the probe when there is nothing to enclose, else the
+        assume-guarantee rounds' result (:func:`_enclosed_reach`)."""
+        if not self.enclosing:
+            return self.probe, 0, ""
+        if self._enclosed is None:
+            self._enclosed = _enclosed_reach(self.modes, self.edges, self.initial,
+                                             self.horizon, self.step, self.probe)
+        return self._enclosed
+
+    def zero_inside(self) -> bool:
+        """Every atom's argument range over the probe's sets contains the argument's
+        value at zero states.
+
+        Then every run of the small-angle model is a run of each enclosed round's
+        linear system: along it, the difference of the small-angle flow from the
+        round's linear part is sum_m (m(0) - c_m) l_m(x), and m(0) - c_m lies in the
+        interval of m - c_m over the assumed ranges (which contain the probe's), so
+        the term lies in the remainder box. The rounds' sets, computed by the same
+        algorithm, then contain the small-angle runs, and where the probe's sets
+        already pass a limit, :func:`check_always` does not run the rounds. That is a
+        rule to save time: it can turn a proof into unknown (the probe is an
+        over-approximation too), never the other way."""
+        if self._zero_inside is None:
+            modes = self.by_name
+            self._zero_inside = all(
+                ranges is not None and modes[name].enclosure.contains_zero(ranges)
+                for name, ranges in _all_ranges(self.probe, self.modes).items())
+        return self._zero_inside
+
+
 def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
-           small_angle: bool = False):
-    """(flowpipe, rounds, why) of the system's product, computed once per model,
+           small_angle: bool = False) -> _Analysis:
+    """The :class:`_Analysis` of the system's product, computed once per model,
     system, horizon and step. The rows of the system's `always` properties are not
     used to cut the sets where they are also rows of an invariant (the paper's
     Inv_R is both): with them, a property would hold only because the semantics
@@ -352,7 +414,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     cached = _CACHE.get(key)
     if cached is not None and cached[0] is model:
         return cached[1]
-    product = compose(linear.system, explain=False)
+    product = analysed_product(linear.system)
     requirements = _always_rows(model, linear)
     modes = []
     for mode in product.modes:
@@ -373,16 +435,12 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
         initial.append((_mode_name(mode), _initial_set(linear, raw)))
     if small_angle:
         modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts) for m in modes]
-    if any(m.enclosure is not None for m in modes):
-        outcome = _enclosed_reach(modes, edges, initial, horizon, step)
-    else:
-        flowpipe = reach_hybrid([m.linear(None) for m in modes], edges, initial, horizon,
-                                step, max_jumps=MAX_JUMPS)
-        outcome = (flowpipe, 0, "", flowpipe)
-    outcome = outcome + ({m.name: m for m in modes}, dict(initial))
+    probe = reach_hybrid([m.linear(None) for m in modes], edges, initial, horizon, step,
+                         max_jumps=MAX_JUMPS)
+    analysis = _Analysis(modes, edges, initial, horizon, step, probe)
     _CACHE.clear()                    # keep one run: the sets can be large
-    _CACHE[key] = (model, outcome)
-    return outcome
+    _CACHE[key] = (model, analysis)
+    return analysis
 
 
 def _atoms(predicate) -> list:
@@ -477,15 +535,32 @@ def check_always(model: Model, prop: Property) -> Result:
     try:
         linear = _Linearised(model, prop)
         step = prop.step or prop.horizon / 1000
-        outcome = _reach(model, linear, prop.horizon, step, prop.linearised)
-        flowpipe, rounds, why, probe, by_name, starts = outcome
+        analysis = _reach(model, linear, prop.horizon, step, prop.linearised)
+        by_name, starts = analysis.by_name, dict(analysis.initial)
         rows = _requirements(prop, linear, by_name)
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
     if rows is None:
         return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
-    guide = flowpipe if flowpipe is not None else probe
-    bounds, where = _bounds(guide, rows, prop.horizon)
+    skipped = None      # where the small-angle sets pass a limit, if that ends the rounds
+    if analysis.enclosing:
+        probe_bounds, probe_where = _bounds(analysis.probe, rows, prop.horizon)
+        over = [i for i, (b, row) in enumerate(zip(probe_bounds, rows)) if b >= row.limit]
+        if over and analysis.zero_inside():
+            i = max(over, key=lambda i: probe_bounds[i] - rows[i].limit)
+            piece, k = probe_where[i]
+            skipped = (rows[i].text, probe_bounds[i] - rows[i].limit,
+                       {"mode": piece.mode, "time_in_mode_s": [k * piece.delta,
+                                                               (k + 1) * piece.delta]})
+    if skipped is None:
+        flowpipe, rounds, why = analysis.enclosed()
+    else:
+        flowpipe, rounds, why = None, 0, ""
+    if flowpipe is None and analysis.enclosing:
+        guide, bounds, where = analysis.probe, probe_bounds, probe_where
+    else:
+        guide = flowpipe if flowpipe is not None else analysis.probe
+        bounds, where = _bounds(guide, rows, prop.horizon)
     report, worst = [], None
     for row, bound, at in zip(rows, bounds, where):
         if at is None:          # no reachable set in the row's modes
@@ -526,6 +601,14 @@ def check_always(model: Model, prop: Property) -> Result:
                           "the model's own flows")
                        + " under the witness disturbance replays it",
                        witness["limit"] - witness["value"], witness=witness)
+    if skipped is not None:
+        text, excess, entry = skipped
+        return _result(model, prop, Verdict.UNKNOWN, start,
+                       f"{text}: the small-angle model's sets already pass the limit by "
+                       f"{excess:.4g}{_place(entry)}. Every argument of a sine or cosine "
+                       "ranges over its value at zero states there, so the enclosure's sets "
+                       "would contain every run of the small-angle model; its rounds were "
+                       "not run. No simulated witness of a violation was found")
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
                        f"the enclosure of the nonlinear terms did not close in {rounds} "

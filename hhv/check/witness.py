@@ -32,6 +32,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 from scipy.optimize import brentq, linprog
 
+from hhv.reach.hybrid import supports
+
 WITNESS_TOL = 1e-6
 """A simulated value must pass the limit by this much (relative to max(1, |limit|))."""
 WITNESS_TRIES = 4
@@ -86,23 +88,26 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
             continue
         D = np.array([rows[i].a for i in applying])
         limits = np.array([rows[i].limit for i in applying])
-        excess = np.max([D @ z.c + np.abs(D @ z.G).sum(axis=1) for z in piece.sets],
-                        axis=0) - limits
-        r = int(np.argmax(excess))
-        if excess[r] >= 0:
-            candidates.append((float(excess[r]), applying[r], piece))
+        excess = supports(D, piece.sets) - limits          # sets x rows
+        r = int(np.argmax(excess.max(axis=0)))
+        if excess[:, r].max() >= 0:
+            last = int(np.flatnonzero(excess[:, r] >= 0)[-1])
+            candidates.append((float(excess[:, r].max()), applying[r], piece, last))
     candidates.sort(key=lambda c: (len(_chain(c[2])), -c[0]))
     programs = [LP_TRIES]           # visits left that may get the linear program
-    for _excess, i, piece in candidates[:WITNESS_TRIES]:
-        found = _witness_through(modes, starts, rows[i], piece, horizon, layout, programs)
+    for _excess, i, piece, last in candidates[:WITNESS_TRIES]:
+        found = _witness_through(modes, starts, rows[i], piece, last, horizon, layout,
+                                 programs)
         if found is not None:
             return found
     return None
 
 
-def _witness_through(modes, starts, row, piece, horizon, layout, programs):
-    """The witness along the path of visits that ends in ``piece``, or None;
-    ``programs[0]`` counts down the linear programs still allowed."""
+def _witness_through(modes, starts, row, piece, last, horizon, layout, programs):
+    """The witness along the path of visits that ends in ``piece``, or None. The run
+    is simulated up to the end of the piece's set ``last``, the last one past the
+    row's limit, and a step beyond; ``programs[0]`` counts down the linear programs
+    still allowed."""
     a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]
@@ -113,8 +118,7 @@ def _witness_through(modes, starts, row, piece, horizon, layout, programs):
     linears = [m.linear(None) for m in path]
     dt = piece.delta if piece.delta > 0 else 0.01
     x0 = np.asarray(starts[chain[0].mode].center, dtype=float)
-    span = min(entries[-1] + (len(piece.sets) + 1) * max(piece.delta, dt), horizon) \
-        - entries[-1]
+    span = min(entries[-1] + (last + 2) * max(piece.delta, dt), horizon) - entries[-1]
     plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt)
     status, run = _run(path, edges, entries, plan, row, x0, dt)
     if status == "blocked" and programs[0] > 0:

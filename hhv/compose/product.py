@@ -34,6 +34,7 @@ docs/composition.md states the semantics; in short:
 
 from __future__ import annotations
 
+import functools
 import gc
 import itertools
 import operator
@@ -721,6 +722,13 @@ def compose(system: System, explain: bool = True, collapse: bool = True,
     """The pruned product of ``system``; without transient modes when ``collapse``."""
     product = Composer(system, explain, on_mode).build()
     return product.collapsed() if collapse else product
+
+
+@functools.lru_cache(maxsize=32)
+def analysed_product(system: System) -> Product:
+    """The collapsed product without explanations, as the checks read it: built once
+    per system and shared (a Product is not changed after it is built)."""
+    return compose(system, explain=False)
 
 
 def _collapse(product: Product) -> Product:

@@ -166,6 +166,14 @@ class FlowEnclosure:
         text = " + ".join(f"{s * form.a[i]:.3g} {names[i]}" for i in np.flatnonzero(form.a))
         return text, self._argument_range(atom, ranges)
 
+    def contains_zero(self, ranges) -> bool:
+        """Every atom's argument range contains the argument's value at zero states."""
+        for atom, (form, s) in self.arguments.items():
+            low, high = self._argument_range(atom, ranges)
+            if not low <= s * form.b <= high:
+                return False
+        return True
+
     def centre(self, ranges) -> dict[Atom, float]:
         """c for each atom: its value at the centre of its argument's range, or at
         zero states when no range is known (the small-angle model)."""

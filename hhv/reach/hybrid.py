@@ -118,22 +118,30 @@ class HybridFlowpipe:
         best = np.full(D.shape[0], -math.inf)
         where: list = [None] * D.shape[0]
         for piece in self.pieces:
-            if modes is not None and piece.mode not in modes:
+            if modes is not None and piece.mode not in modes or not piece.sets:
                 continue
-            for k, region in enumerate(piece.sets):
-                low, high = piece.window(k)
-                if high < t0 or low > t1:
-                    continue
-                values = D @ region.c + np.abs(D @ region.G).sum(axis=1)
-                better = values > best
-                if better.any():
-                    best = np.where(better, values, best)
-                    for i in np.flatnonzero(better):
-                        where[i] = (piece, k)
+            k = np.arange(len(piece.sets))
+            keep = np.flatnonzero((piece.start_high + (k + 1) * piece.delta >= t0)
+                                  & (piece.start_low + k * piece.delta <= t1))
+            if not keep.size:
+                continue
+            values = supports(D, [piece.sets[j] for j in keep])   # sets x directions
+            top = values.argmax(axis=0)                           # the first largest
+            peak = values[top, np.arange(D.shape[0])]
+            for i in np.flatnonzero(peak > best):
+                best[i], where[i] = peak[i], (piece, int(keep[top[i]]))
         return best, where
 
     def modes_reached(self) -> set[str]:
         return {p.mode for p in self.pieces if p.sets}
+
+
+def supports(D: np.ndarray, regions: list[Zonotope]) -> np.ndarray:
+    """The support function of each zonotope in each direction (row of D): a
+    (regions x directions) array."""
+    if not regions:
+        return np.zeros((0, D.shape[0]))
+    return np.array([D @ z.c + np.abs(D @ z.G).sum(axis=1) for z in regions])
 
 
 def _rows(halfspaces, n: int) -> tuple[np.ndarray, np.ndarray]:

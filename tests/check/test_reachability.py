@@ -124,13 +124,43 @@ def test_a_row_required_in_some_modes_only(tmp_path):
 
 
 def test_mission_is_unknown_with_the_reason(specs_dir):
-    """Omega(Theta) is enclosed, but the yaw angle drifts in the vc modes (no heading
-    hold): the assume-guarantee rounds cannot close, and the message says which
-    argument of a sine or cosine grew."""
+    """Even the small-angle model's sets pass the attitude and flapping limits (in
+    Emergency, right after a Fault: its start set is the interval hull of the whole
+    mission's states), so the enclosure's rounds are not run, and the message says
+    where."""
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
-    attitude = found["attitude"]
-    assert attitude.verdict is Verdict.UNKNOWN
-    assert "assume-guarantee rounds" in attitude.message and "argument" in attitude.message
+    for name in ("attitude", "flapping"):
+        result = found[name]
+        assert result.verdict is Verdict.UNKNOWN
+        assert "small-angle model's sets already pass" in result.message
+        assert "(Emergency_s, Emergency_p, vc)" in result.message
+
+
+GROWING = """\
+automaton A {
+  state y [rad];
+  input disturbance d in box(-0.01, 0.01);
+  mode m { flow { der(y) = 0.5 * sin(y) + d; } }
+  initial m { y in box(-0.1, 0.1); }
+}
+automaton B {
+  mode n { }
+  initial n { }
+}
+system S = A || B;
+property bounded on S: always abs(A.y) < 4 with { horizon = 10 [s]; step = 0.01 [s]; };
+"""
+
+
+def test_an_enclosure_that_does_not_close_is_unknown(tmp_path):
+    """y' = sin(y)/2 + d drifts away from 0 towards pi (below 4, truly). The
+    small-angle model keeps y within 0.2, but each round's remainder widens the range
+    of y: the rounds stop, and the verdict is unknown with the argument that grew."""
+    path = tmp_path / "growing.hhv"
+    path.write_text(GROWING)
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN
+    assert "did not close" in result.message and "A.y[0]" in result.message
 
 
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
@@ -362,8 +392,8 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
     model = load(tmp_path / "hover.hhv")
     prop = model.properties[0]
     linear = _Linearised(model, prop)
-    flowpipe, rounds, why, _probe, _modes, starts = _reach(model, linear, prop.horizon,
-                                                           prop.step)
+    analysis = _reach(model, linear, prop.horizon, prop.step)
+    flowpipe, rounds, why = analysis.enclosed()
     assert flowpipe is not None and rounds >= 2, why       # the enclosure closed
     (piece,) = flowpipe.pieces
     system = model.system("Hover")
@@ -371,7 +401,7 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
     layout = list(linear.states.items())
     wind = {f"{c.name}.{d.name}": d.bound.interval_hull()
             for c in system.components for d in c.disturbances}
-    (start,) = starts.values()
+    ((_mode, start),) = analysis.initial
     rng = np.random.default_rng(5)
     directions = rng.normal(size=(6, linear.n))
     checked = 0
