@@ -601,6 +601,11 @@ def check_always(model: Model, prop: Property) -> Result:
                           "the model's own flows")
                        + " under the witness disturbance replays it",
                        witness["limit"] - witness["value"], witness=witness)
+    # without sound sets, the report still gives the small-angle model's bounds: labelled
+    # as that approximation, never as a certificate
+    small_angle = {"small_angle_model": {"constraints": report, "note": "bounds of the "
+                                         "small-angle model's sets, an approximation of the "
+                                         "flows: evidence of nothing about the model"}}
     if skipped is not None:
         text, excess, entry = skipped
         return _result(model, prop, Verdict.UNKNOWN, start,
@@ -608,13 +613,14 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{excess:.4g}{_place(entry)}. Every argument of a sine or cosine "
                        "ranges over its value at zero states there, so the enclosure's sets "
                        "would contain every run of the small-angle model; its rounds were "
-                       "not run. No simulated witness of a violation was found")
+                       "not run. No simulated witness of a violation was found",
+                       certificate=small_angle)
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
                        f"the enclosure of the nonlinear terms did not close in {rounds} "
                        f"assume-guarantee rounds: {why}. Smaller angle ranges (a smaller "
                        "disturbance bound, or a heading hold) would help; no simulated "
-                       "witness of a violation was found")
+                       "witness of a violation was found", certificate=small_angle)
     certificate = _certificate(flowpipe, step, rounds, report)
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",

@@ -37,7 +37,8 @@ class Result:
     margin: float | None = None
     witness: Any = None
     diagnostics: tuple[Diagnostic, ...] = ()  # why the spec is invalid (verdict error)
-    certificate: Any = None  # the evidence of an LMI analysis: solver, matrices, margins
+    certificate: Any = None  # what the analysis computed: for proved, the evidence (solver,
+    #                          matrices, sets, margins); for unknown, what it found, labelled
 
     def as_json(self) -> dict:
         data = {

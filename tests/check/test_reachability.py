@@ -134,6 +134,8 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
         assert result.verdict is Verdict.UNKNOWN
         assert "small-angle model's sets already pass" in result.message
         assert "(Emergency_s, Emergency_p, vc)" in result.message
+        rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
+        assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) > 0
 
 
 GROWING = """\
