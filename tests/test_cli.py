@@ -136,5 +136,6 @@ def test_unsupported_property_kinds_are_never_proved(tmp_path):
     """))
     results = check_file(spec)
     assert [r.verdict.value for r in results] == ["unknown", "proved", "unknown", "unknown"]
-    assert "horizon" in results[0].message         # reachability is bounded in time
-    assert all("not supported yet" in r.message for r in results[2:])
+    # reachability is bounded in time
+    assert "horizon" in results[0].message and "horizon" in results[2].message
+    assert "not supported yet" in results[3].message

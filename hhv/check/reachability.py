@@ -31,9 +31,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import Row, find_witness
+from hhv.check.witness import Row, find_region_witness, find_witness
 from hhv.compose.product import ProductEdge, _Context, analysed_product, composed_flows
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
@@ -42,7 +43,7 @@ from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKi
     conjuncts
 from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable
-from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid
+from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid, supports
 from hhv.sets import Box, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
@@ -327,18 +328,22 @@ def _small_angle(mode: _Mode) -> tuple[np.ndarray, Zonotope]:
     return linear.A, linear.U
 
 
-def _always_rows(model: Model, linear: "_Linearised") -> set[bytes]:
-    """The rows of every `always` property of the system, for :func:`_reach`."""
+def _requirement_rows(model: Model, linear: "_Linearised") -> set[bytes]:
+    """The rows that the system's `always` and `never` properties require, for
+    :func:`_reach`: each row a.x < b of an `always`, and for each row a.x < b of a
+    `never` region the row -a.x <= -b that keeps a state out of the region."""
     keys = set()
     for prop in model.properties:
-        if prop.kind is not PropertyKind.ALWAYS or prop.system != linear.system.name:
+        if prop.kind not in (PropertyKind.ALWAYS, PropertyKind.NEVER) \
+                or prop.system != linear.system.name:
             continue
+        sign = 1.0 if prop.kind is PropertyKind.ALWAYS else -1.0
         for atom in _atoms(prop.predicate):
             if not isinstance(atom, LinearConstraint):
                 continue
             for form, limit, _strict in atom.bounds():
                 try:
-                    keys.add(_row_key(linear.matrix(form)[0], limit))
+                    keys.add(_row_key(sign * linear.matrix(form)[0], sign * limit))
                 except _Unsupported:
                     continue
     return keys
@@ -404,18 +409,19 @@ class _Analysis:
 def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
            small_angle: bool = False) -> _Analysis:
     """The :class:`_Analysis` of the system's product, computed once per model,
-    system, horizon and step. The rows of the system's `always` properties are not
-    used to cut the sets where they are also rows of an invariant (the paper's
-    Inv_R is both): with them, a property would hold only because the semantics
-    blocks the behaviours that break it. Without them the sets over-approximate
-    the semantics, so a proof stays sound. ``small_angle``: the sines and cosines at
+    system, horizon and step. The rows that the system's `always` and `never`
+    properties require (:func:`_requirement_rows`) are not used to cut the sets where
+    they are also rows of an invariant (the paper's Inv_R is both): with them, a
+    property would hold only because the semantics blocks the behaviours that break
+    it. Without them the sets over-approximate the semantics, so a proof stays sound.
+    ``small_angle``: the sines and cosines at
     zero arguments, nothing enclosed (``always ... linearised``)."""
     key = (id(model), linear.system.name, horizon, step, small_angle)
     cached = _CACHE.get(key)
     if cached is not None and cached[0] is model:
         return cached[1]
     product = analysed_product(linear.system)
-    requirements = _always_rows(model, linear)
+    requirements = _requirement_rows(model, linear)
     modes = []
     for mode in product.modes:
         A, U, enclosure = linear.flow(mode)
@@ -637,10 +643,13 @@ def _place(entry: dict) -> str:
     return f" in {entry['mode']}, {low:.4g}-{high:.4g} s after entering it"
 
 
-def _certificate(flowpipe, step: float, rounds: int, report: list) -> dict:
+def _certificate(flowpipe, step: float, rounds: int, report: list,
+                 key: str = "constraints") -> dict:
+    """What the sets show: ``report`` under ``key`` (per constraint of always, per
+    region of never), the pieces, the modes reached and where invariants cut."""
     certificate = {"pieces": len(flowpipe.pieces), "step_s": step,
                    "modes_reached": sorted(flowpipe.modes_reached()),
-                   "constraints": report, "complete": flowpipe.complete,
+                   key: report, "complete": flowpipe.complete,
                    "invariant_contacts": [{"mode": p.mode, "time_s": list(p.window(p.contact))}
                                           for p in flowpipe.pieces if p.contact is not None]}
     if rounds:
@@ -651,7 +660,7 @@ def _certificate(flowpipe, step: float, rounds: int, report: list) -> dict:
 def _row_key(a: np.ndarray, b: float) -> bytes:
     """a.x <= b up to a positive factor."""
     s = float(np.max(np.abs(a))) or 1.0
-    return np.round(np.append(a / s, b / s), 12).tobytes()
+    return (np.round(np.append(a / s, b / s), 12) + 0.0).tobytes()   # + 0.0: no -0.0
 
 
 def _initial_set(linear: _Linearised, mode) -> Box:
@@ -665,4 +674,210 @@ def _initial_set(linear: _Linearised, mode) -> Box:
     return Box(low, high)
 
 
-ANALYSES = {PropertyKind.ALWAYS: check_always}
+@dataclass(frozen=True)
+class _Region:
+    """The closure {x : H x <= b} of a conjunction of linear constraints, in the
+    product modes ``modes`` (None: every mode); ``rows`` holds each row's text."""
+
+    text: str
+    H: np.ndarray
+    b: np.ndarray
+    rows: tuple[str, ...]
+    modes: frozenset[str] | None
+
+
+def _disjuncts(predicate) -> list:
+    if isinstance(predicate, Or):
+        return [d for p in predicate.operands for d in _disjuncts(p)]
+    return [predicate]
+
+
+def _regions(prop: Property, linear: "_Linearised", by_name: dict) -> list[_Region] | None:
+    """The regions of ``never P``: each disjunct of P is a conjunction of linear
+    constraints and mode formulas; None when P has another shape."""
+    regions = []
+    for disjunct in _disjuncts(prop.predicate):
+        modal, rows, texts = [], [], []
+        for part in conjuncts(disjunct):
+            if _is_mode_formula(part):
+                modal.append(part)
+            elif isinstance(part, LinearConstraint):
+                for form, limit, _strict in part.bounds():
+                    rows.append((linear.matrix(form)[0], limit))
+                    texts.append(part.text)
+            else:
+                return None
+        if not rows:
+            return None        # a condition on modes only: the product's graph decides it
+        modes = None
+        if modal:
+            modes = frozenset(name for name, m in by_name.items()
+                              if all(_holds(p, m.parts, linear.context.index) for p in modal))
+        text = " and ".join([_condition_text(p) for p in modal] + list(dict.fromkeys(texts)))
+        regions.append(_Region(text, np.array([a for a, _b in rows]),
+                               np.array([b for _a, b in rows]), tuple(texts), modes))
+    return regions
+
+
+SEPARATION_TOL = 1e-9
+"""A set misses a region when a row, or the linear program, separates them by more than
+this (relative to max(1, |b|))."""
+
+
+def _meets(flowpipe, region: _Region, horizon: float):
+    """(meetings, closest, programs): per piece of ``flowpipe`` in the region's modes,
+    its first set (piece, k) over [0, horizon] that may meet the region; the closest
+    approach of the sets before them, (separation, row text or "", piece, k); and how
+    many sets needed a linear program.
+
+    A zonotope c + G xi misses {H x <= b} when one row's least value over it,
+    h.c - |h G|1, is above b. Otherwise the linear program max t subject to
+    H (c + G xi) + t <= b, xi in [-1, 1] (HiGHS) looks for a point inside. When it
+    finds none (t < 0), its dual y >= 0 (sum 1) combines the rows into one, y'H x <=
+    y'b, that every point of the region keeps; the set misses the region when that
+    row's least value over it is above y'b, checked here in numpy as for one row (the
+    solver's tolerances never decide it). Its excess is the separation."""
+    tol = SEPARATION_TOL * np.maximum(1.0, np.abs(region.b))
+    meetings, closest, programs = [], None, 0
+    for piece in flowpipe.pieces:
+        if region.modes is not None and piece.mode not in region.modes or not piece.sets:
+            continue
+        k = np.arange(len(piece.sets))
+        keep = np.flatnonzero((piece.start_low + k * piece.delta <= horizon))
+        if not keep.size:
+            continue
+        least = -supports(-region.H, [piece.sets[j] for j in keep])    # sets x rows
+        gap = least - region.b
+        for j, row_gap in zip(keep, gap):
+            r = int(np.argmax(row_gap - tol))
+            if row_gap[r] > tol[r]:
+                found = (float(row_gap[r]), region.rows[r], piece, int(j))
+            else:
+                programs += 1
+                z = piece.sets[j]
+                m = z.G.shape[1]
+                lp = linprog(np.append(np.zeros(m), -1.0),
+                             A_ub=np.hstack([region.H @ z.G, np.ones((region.b.size, 1))]),
+                             b_ub=region.b - region.H @ z.c,
+                             bounds=[(-1.0, 1.0)] * m + [(None, None)], method="highs")
+                separation, scale = -np.inf, 1.0
+                if lp.status == 0 and -lp.fun < 0:
+                    y = np.maximum(-lp.ineqlin.marginals, 0.0)
+                    if y.sum() > 0:
+                        y = y / y.sum()
+                        h, beta = y @ region.H, float(y @ region.b)
+                        separation = float(h @ z.c - np.abs(h @ z.G).sum()) - beta
+                        scale = max(1.0, abs(beta))
+                if not separation > SEPARATION_TOL * scale:
+                    meetings.append((piece, int(j)))
+                    break
+                found = (separation, "", piece, int(j))
+            if closest is None or found[0] < closest[0]:
+                closest = found
+    return meetings, closest, programs
+
+
+def check_never(model: Model, prop: Property) -> Result:
+    """``never P``: no reachable state in [0, horizon] is in P (SpaceEx's forbidden
+    states). P is a disjunction of regions, each a conjunction of linear constraints
+    (their closure is used: sound) and mode formulas."""
+    start = time.perf_counter()
+    shape = ("this analysis handles regions: conjunctions of linear constraints on states "
+             "and mode formulas, joined by 'or'")
+    if prop.horizon is None:
+        return _result(model, prop, Verdict.UNKNOWN, start, "give the property a horizon "
+                       "(with { horizon = ...; }): the reachability analysis is bounded")
+    try:
+        linear = _Linearised(model, prop)
+        step = prop.step or prop.horizon / 1000
+        analysis = _reach(model, linear, prop.horizon, step, prop.linearised)
+        regions = _regions(prop, linear, analysis.by_name)
+    except _Unsupported as reason:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
+    if regions is None:
+        return _result(model, prop, Verdict.UNKNOWN, start, shape)
+    skipped = None
+    if analysis.enclosing:
+        for region in regions:
+            meetings, _closest, _n = _meets(analysis.probe, region, prop.horizon)
+            if meetings and analysis.zero_inside():
+                skipped = (region, meetings[0])
+                break
+    flowpipe, rounds, why = analysis.enclosed() if skipped is None else (None, 0, "")
+    guide = flowpipe if flowpipe is not None else analysis.probe
+    report, first_meeting, programs = [], None, 0
+    for region in regions:
+        meetings, closest, n = _meets(guide, region, prop.horizon)
+        programs += n
+        entry = {"region": region.text, "meets": bool(meetings)}
+        if meetings:
+            piece, k = meetings[0]
+            entry.update(mode=piece.mode, time_s=list(piece.window(k)))
+            first_meeting = first_meeting or (region, meetings)
+        elif closest is not None:
+            separation, row, piece, k = closest
+            entry.update(separation=separation, by=row or "all rows at once (LP)",
+                         mode=piece.mode, time_s=list(piece.window(k)))
+        report.append(entry)
+    sound = flowpipe is not None and flowpipe.complete
+    if sound and first_meeting is None:
+        how = (f" (nonlinear terms enclosed, {rounds} assume-guarantee rounds)"
+               if rounds else "")
+        apart = [e for e in report if "separation" in e]
+        certificate = _certificate(flowpipe, step, rounds, report, key="regions")
+        certificate["linear_programs"] = programs
+        if not apart:
+            return _result(model, prop, Verdict.PROVED, start, f"no reachable set up to "
+                           f"{prop.horizon:g} s is in a mode where it applies{how}", None,
+                           certificate)
+        near = min(apart, key=lambda e: e["separation"])
+        return _result(model, prop, Verdict.PROVED, start, f"no reachable set up to "
+                       f"{prop.horizon:g} s meets it{how}; the closest set is "
+                       f"{near['separation']:.4g} from {near['region']} (by "
+                       f"{near['by']}), in {near['mode']} at t in "
+                       f"[{near['time_s'][0]:.4g}, {near['time_s'][1]:.4g}] s",
+                       near["separation"], certificate)
+    if first_meeting is not None:
+        region, meetings = first_meeting
+        piece, k = meetings[0]
+        gap = -supports(-region.H, [piece.sets[k]])[0] - region.b
+        p = int(np.argmax(gap))           # the row closest to keeping the set out
+        others = np.arange(region.b.size) != p
+        row = Row(region.text, -region.H[p], -float(region.b[p]), region.modes,
+                  (region.H[others], region.b[others]) if others.any() else None)
+        layout = {"states": list(linear.states.items()),
+                  "disturbances": [(name, dim)
+                                   for name, (dim, _b) in linear.disturbances.items()]}
+        witness = find_region_witness(meetings, analysis.by_name, dict(analysis.initial),
+                                      row, prop.horizon, layout)
+        if witness is not None:
+            return _result(model, prop, Verdict.VIOLATED, start,
+                           f"{region.text} is reached at t = {witness['time_s']:.4g} s in "
+                           f"{witness['mode']}: a simulation of "
+                           + ("the small-angle model's flows" if prop.linearised else
+                              "the model's own flows")
+                           + " under the witness disturbance replays it", witness=witness)
+    if skipped is not None:
+        region, (piece, k) = skipped
+        return _result(model, prop, Verdict.UNKNOWN, start,
+                       f"the small-angle model's sets already meet {region.text} in "
+                       f"{piece.mode}, {k * piece.delta:.4g}-{(k + 1) * piece.delta:.4g} s "
+                       "after entering it, and every argument of a sine or cosine ranges "
+                       "over its value at zero states, so the enclosure's rounds were not "
+                       "run; no simulated witness was found")
+    if flowpipe is None:
+        return _result(model, prop, Verdict.UNKNOWN, start,
+                       f"the enclosure of the nonlinear terms did not close in {rounds} "
+                       f"assume-guarantee rounds: {why}; no simulated witness was found")
+    certificate = _certificate(flowpipe, step, rounds, report, key="regions")
+    if not flowpipe.complete:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
+                       None, certificate)
+    region, ((piece, k), *_others) = first_meeting
+    return _result(model, prop, Verdict.UNKNOWN, start, f"a reachable set meets "
+                   f"{region.text} in {piece.mode}, {k * piece.delta:.4g}-"
+                   f"{(k + 1) * piece.delta:.4g} s after entering it; a smaller step may "
+                   "help; no simulated witness was found", None, certificate)
+
+
+ANALYSES = {PropertyKind.ALWAYS: check_always, PropertyKind.NEVER: check_never}

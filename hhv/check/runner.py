@@ -28,7 +28,6 @@ ANALYSES: dict[PropertyKind, Analysis] = {**DISCRETE_ANALYSES, **CERTIFICATE_ANA
                                           **REACHABILITY_ANALYSES}
 
 _WHAT_IS_NEEDED = {
-    PropertyKind.NEVER: "a safety property over states needs reachability analysis",
     PropertyKind.EVENTUALLY: "bounded reachability needs reachability analysis",
 }
 

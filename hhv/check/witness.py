@@ -47,6 +47,10 @@ LP_ROUNDS = 3
 """Linear programs per visit: after a simulated run that breaks an invariant, the next
 one corrects each row's bound by the difference of the model's flows from the linear
 ones along that run."""
+LATE_STEPS = 20
+"""A jump that the sets' windows put earlier than the simulated run meets its guard
+flows on, with the same disturbance, for at most this many grid steps (later times
+shift with it)."""
 LP_TRIES = 2
 """Visits (the first ones whose bang-bang run breaks an invariant) given the linear
 program: each costs up to LP_ROUNDS solves and simulations of the whole run."""
@@ -55,12 +59,16 @@ program: each costs up to LP_ROUNDS solves and simulations of the whole run."""
 @dataclass(frozen=True)
 class Row:
     """a.x < limit over the stacked states, required in the product modes ``modes``
-    (None: in every mode); ``text`` is the constraint as the spec writes it."""
+    (None: in every mode); ``text`` is the constraint as the spec writes it.
+
+    A violation is a state with a.x >= limit and, when ``side`` is given (a matrix S
+    and limits s), S x <= s as well: for ``never P``, the state lies in P's region."""
 
     text: str
     a: np.ndarray
     limit: float
     modes: frozenset[str] | None = None
+    side: tuple[np.ndarray, np.ndarray] | None = None
 
     def applies(self, mode: str) -> bool:
         return self.modes is None or mode in self.modes
@@ -103,11 +111,30 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     return None
 
 
-def _witness_through(modes, starts, row, piece, last, horizon, layout, programs):
+def find_region_witness(meetings, modes: dict, starts: dict, row: Row, horizon: float,
+                        layout: dict) -> dict | None:
+    """A simulated run into a region (``row`` with its ``side`` rows), or None.
+
+    ``meetings`` are sets (piece, k) that meet the region, at most one per visit;
+    the shortest paths of visits first, up to WITNESS_TRIES of them, each with the
+    disturbance aimed at a.x at the time of its set (:func:`_witness_through`)."""
+    programs = [LP_TRIES]
+    for piece, k in sorted(meetings, key=lambda m: len(_chain(m[0])))[:WITNESS_TRIES]:
+        found = _witness_through(modes, starts, row, piece, k, horizon, layout, programs,
+                                 aim=k)
+        if found is not None:
+            return found
+    return None
+
+
+def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
+                     aim: int | None = None):
     """The witness along the path of visits that ends in ``piece``, or None. The run
     is simulated up to the end of the piece's set ``last``, the last one past the
-    row's limit, and a step beyond; ``programs[0]`` counts down the linear programs
-    still allowed."""
+    row's limit (its window's end: the visit's start is uncertain), and a step beyond;
+    with ``aim``, the disturbance aims at the time of
+    that set (not earlier). ``programs[0]`` counts down the linear programs still
+    allowed."""
     a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]
@@ -118,9 +145,19 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs)
     linears = [m.linear(None) for m in path]
     dt = piece.delta if piece.delta > 0 else 0.01
     x0 = np.asarray(starts[chain[0].mode].center, dtype=float)
-    span = min(entries[-1] + (last + 2) * max(piece.delta, dt), horizon) - entries[-1]
-    plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt)
-    status, run = _run(path, edges, entries, plan, row, x0, dt)
+    span = min(entries[-1] + piece.start_high - piece.start_low
+               + (last + 2) * max(piece.delta, dt), horizon) - entries[-1]
+    status = "none"
+    if aim is not None:      # into a region: the centre disturbance first
+        nominal = [[] for _ in path]
+        for j, mode in enumerate(linears):
+            end = entries[j + 1] if j + 1 < len(path) else entries[-1] + span
+            _append(nominal[j], entries[j], end, np.zeros(mode.U.G.shape[1]))
+        status, run = _run(path, edges, entries, nominal, row, x0, dt)
+    earliest = 0.0 if aim is None else aim * max(piece.delta, dt)
+    plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt, earliest)
+    if status != "found":
+        status, run = _run(path, edges, entries, plan, row, x0, dt)
     if status == "blocked" and programs[0] > 0:
         programs[0] -= 1
         program = _Program(linears, edges, entries, a, x0, T, dt, span)
@@ -193,14 +230,22 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             if samples is not None:     # the states over each grid step that ends here
                 states.extend(sol.sol(np.clip(np.linspace(t - dt, t, 6)[1:] + delay, s0, s1))
                               for t in samples[j] if s0 + 1e-12 < t + delay <= s1 + 1e-12)
-            values = a @ sol.y if row.applies(mode.name) else np.full(sol.t.size, -np.inf)
-            over = np.flatnonzero(values >= limit + tol)
             t_hit = None
-            if over.size:                # the first instant past the limit, on the dense output
-                t_hit = float(sol.t[over[0]])
-                if over[0] > 0:
-                    t_hit = brentq(lambda t, dense=sol.sol: float(a @ dense(t)) - limit - tol,
-                                   float(sol.t[over[0] - 1]), t_hit, xtol=1e-9)
+            if row.applies(mode.name) and row.side is None:
+                over = np.flatnonzero(a @ sol.y >= limit + tol)
+                if over.size:           # the first instant past the limit, on the dense output
+                    t_hit = float(sol.t[over[0]])
+                    if over[0] > 0:
+                        t_hit = brentq(lambda t, dense=sol.sol: float(a @ dense(t)) - limit
+                                       - tol, float(sol.t[over[0] - 1]), t_hit, xtol=1e-9)
+            elif row.applies(mode.name):  # inside a region: its rows at once, on a fine grid
+                S, s = row.side
+                grid = np.linspace(s0, s1, max(2, int(math.ceil(10 * (s1 - s0) / dt)) + 1))
+                y = sol.sol(grid)
+                inside = (a @ y >= limit + tol) & np.all(
+                    S @ y <= (s - WITNESS_TOL * np.maximum(1.0, np.abs(s)))[:, None], axis=0)
+                if inside.any():
+                    t_hit = float(grid[np.argmax(inside)])
             # the run must be one of the model up to the violation, not after it
             seen = sol.y if t_hit is None else np.column_stack(
                 [sol.y[:, sol.t < t_hit], sol.sol(t_hit)])
@@ -216,9 +261,9 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             edge = edges[j]
             guard = [(h, b + 1e-9 * max(1.0, abs(b))) for h, b in edge.guard]
             if any(h @ x > b for h, b in guard):
-                # the sets' windows put the jump up to a step early: flow on (same
-                # disturbance) until the guard holds, at most two steps
-                late = _flow(mode, xi, t, t + 2 * dt, x,
+                # the sets' windows put the jump early: flow on (same disturbance)
+                # until the guard holds, at most LATE_STEPS steps
+                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x,
                              lambda _t, y, guard=guard: max(h @ y - b for h, b in guard))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
@@ -287,9 +332,10 @@ def _entry_state(linears, edges, entries, x0, cell):
     return x
 
 
-def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float):
+def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
+                      earliest: float = 0.0):
     """The bang-bang disturbance over the whole run that makes a.x(T) largest for the
-    linear flows, and T (from the last entry, on the dt grid in (0, span]).
+    linear flows, and T (from the last entry, on the dt grid in (earliest, span]).
 
     With W the effect at the last entry of each earlier cell's disturbance (one
     backward pass), a.x(T) for T = K dt is a.x_free(T) + sum_k<K |a Phi^k Gamma| +
@@ -311,13 +357,14 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float):
     W = np.hstack([b[3] for b in blocks]) if blocks else np.zeros((n, 0))
     Phi, drift, Gamma = cell(linears[-1], dt)
     powers, row, gain, best = [], a.copy(), 0.0, (-np.inf, 1)
-    for K in range(1, max(1, int(math.ceil(span / dt - 1e-9))) + 1):
+    first = max(1, int(math.floor(earliest / dt + 1e-9)))
+    for K in range(1, max(first, int(math.ceil(span / dt - 1e-9))) + 1):
         x = Phi @ x + drift
         powers.append(row)            # a Phi^(K-1)
         gain += float(np.abs(row @ Gamma).sum())
         row = row @ Phi               # a Phi^K: the adjoint at the last entry
         value = float(a @ x) + gain + float(np.abs(row @ W).sum())
-        if value > best[0]:
+        if value > best[0] and K >= first:
             best = (value, K)
     K = best[1]
     entry_row = powers[K - 1] @ Phi

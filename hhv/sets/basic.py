@@ -128,9 +128,15 @@ class Zonotope(ConvexSet):
         m = self.G.shape[1]
         if m == 0:
             return bool(np.allclose(x, self.c, atol=tol))
-        result = linprog(np.zeros(m), A_eq=self.G, b_eq=x - self.c,
-                         bounds=[(-1 - tol, 1 + tol)] * m, method="highs")
-        return result.status == 0
+        # the least residual |G xi - (x - c)|_inf over the box, an LP that is always
+        # feasible (an equality-constrained one fails on badly scaled generators)
+        d = x - self.c
+        ones = np.ones((self.dim, 1))
+        result = linprog(np.append(np.zeros(m), 1.0),
+                         A_ub=np.block([[self.G, -ones], [-self.G, -ones]]),
+                         b_ub=np.concatenate([d, -d]),
+                         bounds=[(-1 - tol, 1 + tol)] * m + [(0, None)], method="highs")
+        return result.status == 0 and result.fun <= tol * max(1.0, float(np.abs(d).max()))
 
     def linear_map(self, matrix) -> "Zonotope":
         M = np.asarray(matrix, dtype=float)

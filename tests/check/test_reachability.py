@@ -430,3 +430,88 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
                 assert d @ x <= flowpipe.bound(d, t, t) + 1e-7
             checked += 1
     assert checked == 6 * 25
+
+
+def test_never_a_region_by_rows_and_by_linear_program():
+    """_meets on the square [-1, 1]^2: one row alone separates, the rows together
+    separate (each alone meets it: the linear program's combined row decides), or
+    the region meets the square (worked out by hand)."""
+    from hhv.check.reachability import _meets, _Region
+    from hhv.reach.hybrid import HybridFlowpipe, Piece
+    from hhv.sets import Zonotope
+
+    square = HybridFlowpipe([Piece("m", [Zonotope([0.0, 0.0], np.eye(2))], 1.0, 0.0, 0.0, 0)])
+
+    def region(H, b):
+        return _Region("R", np.array(H, dtype=float), np.array(b, dtype=float),
+                       tuple(f"row {i}" for i in range(len(b))), None)
+
+    # x >= 1.5: the row x >= 1.5 misses the square by 0.5
+    meetings, closest, programs = _meets(square, region([[-1, 0]], [-1.5]), 1.0)
+    assert not meetings and programs == 0 and abs(closest[0] - 0.5) < 1e-12
+    # x + y >= 1.5 and x <= 0.2: each row meets the square, together they do not
+    # (x <= 0.2 leaves y >= 1.3). The dual weighs both rows by 1/2: -y/2 <= -0.65 holds
+    # in the region, and -y/2 >= -0.5 on the square, 0.15 above
+    meetings, closest, programs = _meets(square, region([[-1, -1], [1, 0]], [-1.5, 0.2]), 1.0)
+    assert not meetings and programs == 1 and closest[1] == ""
+    assert abs(closest[0] - 0.15) < 1e-9
+    # x + y >= 1.5 and x <= 0.6: (0.6, 0.9) is in both
+    meetings, _closest, programs = _meets(square, region([[-1, -1], [1, 0]], [-1.5, 0.6]), 1.0)
+    assert meetings == [(square.pieces[0], 0)] and programs == 1
+
+
+NEVER = ROOM.split("property warm")[0] + """\
+property cold on Room: never Heater.x < 0.3 with { horizon = 10 [s]; step = 0.01 [s]; };
+property either on Room: never Heater.x < 0.3 or (Heater in off and Heater.x > 1.6)
+    with { horizon = 10 [s]; step = 0.01 [s]; };
+property window on Room:
+    never Heater.x > 1.2 and Heater.x < 1.3 and Clock.t > 1 and Clock.t < 2
+    with { horizon = 10 [s]; step = 0.01 [s]; };
+"""
+
+
+def test_never_on_the_thermostat(tmp_path):
+    """`never P`: regions the sets stay away from are proved, with the closest approach;
+    the window that the heater passes through after its first switch (x from 1.3 down
+    to 1.2, t about 1.13 to 1.21 s) is violated, and the witness replays into it."""
+    path = tmp_path / "never.hhv"
+    path.write_text(NEVER)
+    found = {r.property: r for r in check_file(path)}
+    cold, either = found["cold"], found["either"]
+    assert cold.verdict is Verdict.PROVED and 0 < cold.margin < 0.2   # x stays above 0.5
+    assert either.verdict is Verdict.PROVED
+    assert [e["region"] for e in either.certificate["regions"]] == [
+        "Heater.x < 0.3", "Heater in off and Heater.x > 1.6"]
+    window = found["window"]
+    assert window.verdict is Verdict.VIOLATED, window.message
+    witness = window.witness
+    assert witness["mode"] == "(off, run)" and 1.0 < witness["time_s"] < 2.0
+    # replay: x' = -x + 2 + d in on until x = 1.5, then x' = -x + d, d = 0.05 xi
+    x, t = witness["initial_state"][0], 0.0
+    switch = witness["run"][1]["from_s"]
+    segments = witness["disturbance"] + [{"from_s": np.inf}]
+    for seg, nxt in zip(segments, segments[1:]):
+        for a, b, on in ((seg["from_s"], min(nxt["from_s"], switch), True),
+                         (max(seg["from_s"], switch), nxt["from_s"], False)):
+            b = min(b, witness["time_s"])
+            if b > a:
+                d = 0.05 * seg["xi"][0]
+                sol = solve_ivp(lambda _t, y, d=d, on=on: -y + (2 if on else 0) + d, (a, b),
+                                [x], rtol=1e-10, atol=1e-12)
+                x, t = sol.y[0, -1], b
+    assert abs(t - witness["time_s"]) < 1e-9 and 1.2 < x < 1.3
+
+
+def test_never_is_not_proved_by_the_invariant_it_restates(tmp_path):
+    """The heater's invariant x <= 1.5 forces the switch; `never x > 1.5` in on restates
+    it, so that row is a requirement, not an invariant (docs/reachability.md 4): it cuts
+    no set and blocks no run, and a run that keeps heating past 1.5 is a witness. (As an
+    invariant it would cut the sets at 1.5, and the verdict would be unknown.)"""
+    path = tmp_path / "restated.hhv"
+    path.write_text(ROOM.split("property warm")[0] + """\
+property over on Room: never Heater.x > 1.5 and Heater in on
+    with { horizon = 5 [s]; step = 0.01 [s]; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED and result.witness["mode"] == "(on, run)"
+    assert result.witness["value"] > 1.5        # x, past the switching level
