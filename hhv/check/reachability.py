@@ -530,11 +530,9 @@ _SHAPE = ("this analysis handles a conjunction of linear constraints on states, 
           "required everywhere or where a mode formula holds ('Comp in mode implies ...')")
 
 
-def check_always(model: Model, prop: Property) -> Result:
-    start = time.perf_counter()
-    if not all(isinstance(a, (LinearConstraint, ModePredicate))
-               for a in _atoms(prop.predicate)):
-        return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
+def _prepared(model: Model, prop: Property, start: float, read):
+    """(linear, analysis, step, read(prop, linear, modes by name)) for a property over
+    the reachable sets, or the unknown Result that says why there are none."""
     if prop.horizon is None:
         return _result(model, prop, Verdict.UNKNOWN, start, "give the property a horizon "
                        "(with { horizon = ...; }): the reachability analysis is bounded")
@@ -542,10 +540,33 @@ def check_always(model: Model, prop: Property) -> Result:
         linear = _Linearised(model, prop)
         step = prop.step or prop.horizon / 1000
         analysis = _reach(model, linear, prop.horizon, step, prop.linearised)
-        by_name, starts = analysis.by_name, dict(analysis.initial)
-        rows = _requirements(prop, linear, by_name)
+        return linear, analysis, step, read(prop, linear, analysis.by_name)
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
+
+
+def _layout(linear: "_Linearised") -> dict:
+    """The stacked states and disturbances, named for a witness."""
+    return {"states": list(linear.states.items()),
+            "disturbances": [(name, dim) for name, (dim, _b) in linear.disturbances.items()]}
+
+
+def _replayed(prop: Property) -> str:
+    return ("a simulation of " + ("the small-angle model's flows" if prop.linearised else
+                                  "the model's own flows")
+            + " under the witness disturbance replays it")
+
+
+def check_always(model: Model, prop: Property) -> Result:
+    start = time.perf_counter()
+    if not all(isinstance(a, (LinearConstraint, ModePredicate))
+               for a in _atoms(prop.predicate)):
+        return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
+    prepared = _prepared(model, prop, start, _requirements)
+    if isinstance(prepared, Result):
+        return prepared
+    linear, analysis, step, rows = prepared
+    by_name, starts = analysis.by_name, dict(analysis.initial)
     if rows is None:
         return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
     skipped = None      # where the small-angle sets pass a limit, if that ends the rounds
@@ -595,17 +616,13 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
                        f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
                        _certificate(flowpipe, step, rounds, report))
-    layout = {"states": list(linear.states.items()),
-              "disturbances": [(name, dim) for name, (dim, _b) in linear.disturbances.items()]}
-    witness = find_witness(guide, bounds, by_name, starts, rows, prop.horizon, layout)
+    witness = find_witness(guide, bounds, by_name, starts, rows, prop.horizon,
+                           _layout(linear))
     if witness is not None:
         return _result(model, prop, Verdict.VIOLATED, start,
                        f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
                        f"{witness['mode']} (value {witness['value']:.4g}, limit "
-                       f"{witness['limit']:.4g}): a simulation of "
-                       + ("the small-angle model's flows" if prop.linearised else
-                          "the model's own flows")
-                       + " under the witness disturbance replays it",
+                       f"{witness['limit']:.4g}): {_replayed(prop)}",
                        witness["limit"] - witness["value"], witness=witness)
     # without sound sets, the report still gives the small-angle model's bounds: labelled
     # as that approximation, never as a certificate
@@ -784,16 +801,10 @@ def check_never(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     shape = ("this analysis handles regions: conjunctions of linear constraints on states "
              "and mode formulas, joined by 'or'")
-    if prop.horizon is None:
-        return _result(model, prop, Verdict.UNKNOWN, start, "give the property a horizon "
-                       "(with { horizon = ...; }): the reachability analysis is bounded")
-    try:
-        linear = _Linearised(model, prop)
-        step = prop.step or prop.horizon / 1000
-        analysis = _reach(model, linear, prop.horizon, step, prop.linearised)
-        regions = _regions(prop, linear, analysis.by_name)
-    except _Unsupported as reason:
-        return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
+    prepared = _prepared(model, prop, start, _regions)
+    if isinstance(prepared, Result):
+        return prepared
+    linear, analysis, step, regions = prepared
     if regions is None:
         return _result(model, prop, Verdict.UNKNOWN, start, shape)
     skipped = None
@@ -845,18 +856,12 @@ def check_never(model: Model, prop: Property) -> Result:
         others = np.arange(region.b.size) != p
         row = Row(region.text, -region.H[p], -float(region.b[p]), region.modes,
                   (region.H[others], region.b[others]) if others.any() else None)
-        layout = {"states": list(linear.states.items()),
-                  "disturbances": [(name, dim)
-                                   for name, (dim, _b) in linear.disturbances.items()]}
         witness = find_region_witness(meetings, analysis.by_name, dict(analysis.initial),
-                                      row, prop.horizon, layout)
+                                      row, prop.horizon, _layout(linear))
         if witness is not None:
             return _result(model, prop, Verdict.VIOLATED, start,
                            f"{region.text} is reached at t = {witness['time_s']:.4g} s in "
-                           f"{witness['mode']}: a simulation of "
-                           + ("the small-angle model's flows" if prop.linearised else
-                              "the model's own flows")
-                           + " under the witness disturbance replays it", witness=witness)
+                           f"{witness['mode']}: {_replayed(prop)}", witness=witness)
     if skipped is not None:
         region, (piece, k) = skipped
         return _result(model, prop, Verdict.UNKNOWN, start,

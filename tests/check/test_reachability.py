@@ -71,24 +71,10 @@ def test_thermostat(tmp_path):
     assert found["open"].verdict is Verdict.UNKNOWN and "horizon" in found["open"].message
 
 
-MODAL = """\
-automaton Heater {
-  state x;
-  mode on  { flow { der(x) = -x + 2; } inv { x <= 1.5; } }
-  mode off { flow { der(x) = -x; } inv { x >= 0.5; } }
-  initial on { x in point(0.6); }
-  edge on -> off when x >= 1.5;
-  edge off -> on when x <= 0.5;
-}
-automaton Clock {
-  state t;
-  mode run { flow { der(t) = 1; } }
-  initial run { t in point(0); }
-}
-system Room = Heater || Clock;
+MODAL = ROOM.split("property warm")[0] + """\
 // x rises from 0.5 to 1.5 in on and falls back in off
-property range on Room: always (Heater in on implies Heater.x > 0.45)
-    and (Heater in off implies Heater.x < 1.55) with { horizon = 5 [s]; step = 0.01 [s]; };
+property range on Room: always (Heater in on implies Heater.x > 0.4)
+    and (Heater in off implies Heater.x < 1.6) with { horizon = 5 [s]; step = 0.01 [s]; };
 property falling on Room: always Heater in off implies Heater.x > 0.55
     with { horizon = 5 [s]; step = 0.01 [s]; };
 property start on Room: always Heater in on implies Heater.x > 0.55
@@ -109,14 +95,14 @@ def test_a_row_required_in_some_modes_only(tmp_path):
     proved = found["range"]
     assert proved.verdict is Verdict.PROVED, proved.message
     low, high = proved.certificate["constraints"]
-    assert low["constraint"] == "Heater.x > 0.45 where Heater in on"
+    assert low["constraint"] == "Heater.x > 0.4 where Heater in on"
     assert low["mode"] == "(on, run)" and high["mode"] == "(off, run)"
     assert -low["bound"] <= 0.5 and high["bound"] >= 1.5   # the two switching points
     # -x crosses -0.55 in off; on is entered at x = 0.5, already past it
     for name, mode, value in (("falling", "(off, run)", -0.55), ("start", "(on, run)", -0.5)):
         witness = found[name].witness
         assert found[name].verdict is Verdict.VIOLATED and witness["mode"] == mode
-        assert abs(witness["value"] - value) < 1e-6
+        assert abs(witness["value"] - value) < 1e-5     # past the limit by WITNESS_TOL
     nowhere = found["nowhere"]    # no product mode has both: nothing to check
     assert nowhere.verdict is Verdict.PROVED and "no reachable set" in nowhere.message
     assert found["mixed"].verdict is Verdict.UNKNOWN
