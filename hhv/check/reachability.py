@@ -1,4 +1,4 @@
-"""``always P`` by hybrid reachability of a system's product.
+"""``always P`` and ``never P`` by hybrid reachability of a system's product.
 
 The collapsed product (hhv.compose) gives the modes and the edges (chains of
 product edges at one instant). When every mode's composed flow is affine in the
@@ -18,11 +18,13 @@ open, the product becomes linear hybrid automata for
 * a chain's resets are composed, and the guards of its later steps are pulled
   back through the resets before them.
 
-``always P`` is proved when every linear constraint of P (a conjunction) holds on
-every reachable set up to the property's horizon, and the search was complete
-(no jump bound cut it short). It is violated when a simulated run of the model's
-own flows breaks it (:func:`hhv.check.witness.find_witness`). Anything else is unknown, with the reason.
-docs/reachability.md, section 4, is the description.
+``always P`` is proved when every linear constraint of P (a conjunction; a part
+``M implies C`` applies in the modes where M holds) holds on every reachable set up
+to the property's horizon, and the search was complete (no jump bound cut it short).
+``never P`` is proved when no such set meets any region of P. Either is violated
+when a simulated run of the model's own flows breaks it (:mod:`hhv.check.witness`).
+Anything else is unknown, with the reason. docs/reachability.md, sections 4 to 4.3,
+is the description.
 """
 
 from __future__ import annotations

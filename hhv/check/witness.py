@@ -131,7 +131,8 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
                      aim: int | None = None):
     """The witness along the path of visits that ends in ``piece``, or None. The run
     is simulated up to the end of the piece's set ``last``, the last one past the
-    row's limit (its window's end: the visit's start is uncertain), and a step beyond;
+    row's limit, a step beyond, and as long again as its jumps may come late (at most
+    LATE_STEPS steps each, and no more than the spread of the visit's start);
     with ``aim``, the disturbance aims at the time of
     that set (not earlier). ``programs[0]`` counts down the linear programs still
     allowed."""
@@ -145,8 +146,8 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     linears = [m.linear(None) for m in path]
     dt = piece.delta if piece.delta > 0 else 0.01
     x0 = np.asarray(starts[chain[0].mode].center, dtype=float)
-    span = min(entries[-1] + piece.start_high - piece.start_low
-               + (last + 2) * max(piece.delta, dt), horizon) - entries[-1]
+    late = min(piece.start_high - piece.start_low, (len(chain) - 1) * LATE_STEPS * dt)
+    span = min(entries[-1] + late + (last + 2) * max(piece.delta, dt), horizon) - entries[-1]
     status = "none"
     if aim is not None:      # into a region: the centre disturbance first
         nominal = [[] for _ in path]

@@ -50,7 +50,12 @@ from hhv.reach.linear import reach_zonotope
 from hhv.sets import Box, ConvexSet, Zonotope, to_zonotope
 
 _TIME_TOL = 1e-9   # s, relative to max(1, t): instants closer than this are one
-START_ORDER = 10.0  # generators per dimension of a visit's start set (Girard reduction)
+START_ORDER = 4.0  # generators per dimension of a visit's start set (Girard reduction)
+ORDER = 4.0
+"""Generators per dimension of a flowpipe's input part (GLGM06 reduction). Measured on
+the Fig. 10 mission (23 states, 16 visits of up to 4,200 steps): against 10 for both
+orders, the largest small-angle bound of |phi| is 0.703 rad instead of 0.693 (1.5 %
+looser), the check takes 4.1 s instead of 5.0 s and 0.56 GB instead of 1.0 GB."""
 
 
 @dataclass(frozen=True)
@@ -200,7 +205,7 @@ def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
 
 def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
                  initial: list[tuple[str, ConvexSet]], horizon: float, delta: float,
-                 max_jumps: int = 20, order: float = 10.0) -> HybridFlowpipe:
+                 max_jumps: int = 20, order: float = ORDER) -> HybridFlowpipe:
     """The reachable sets over [0, horizon] (module docstring)."""
     by_name = {m.name: m for m in modes}
     rank = _order(modes, edges)
