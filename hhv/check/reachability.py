@@ -759,7 +759,7 @@ def _meets(flowpipe, region: _Region, horizon: float):
     tol = SEPARATION_TOL * np.maximum(1.0, np.abs(region.b))
     meetings, closest, programs = [], None, 0
     for piece in flowpipe.pieces:
-        if region.modes is not None and piece.mode not in region.modes or not piece.sets:
+        if (region.modes is not None and piece.mode not in region.modes) or not piece.sets:
             continue
         k = np.arange(len(piece.sets))
         keep = np.flatnonzero((piece.start_low + k * piece.delta <= horizon))

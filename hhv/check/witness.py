@@ -1,5 +1,5 @@
-"""Simulated witnesses for `always` properties that the reachable sets cannot prove
-(docs/reachability.md 4.2).
+"""Simulated witnesses for `always` and `never` properties that the reachable sets
+cannot prove (docs/reachability.md 4.2 and 4.3).
 
 A witness is a run of the model: an initial state, the jumps of a path of visits
 (each at a known time) and a piecewise-constant disturbance, simulated with the
@@ -7,7 +7,8 @@ model's exact flows (the enclosed sines and cosines at their true values;
 solve_ivp, DOP853, rtol 1e-10). Every invariant row that is not a requirement is
 checked along it, and each jump's guard where it is taken: a run that breaks an
 invariant is not a run of the model and proves nothing. Only a simulated value
-past the limit (by WITNESS_TOL, relative) makes a property `violated`.
+past the limit (by WITNESS_TOL, relative) makes a property `violated`; for a region
+of `never`, a simulated state inside all its rows at once.
 
 The disturbance is chosen for the linear parts of the modes along the path (the
 small-angle model; for it, the search below is exact up to its time grid):
@@ -132,10 +133,9 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     """The witness along the path of visits that ends in ``piece``, or None. The run
     is simulated up to the end of the piece's set ``last``, the last one past the
     row's limit, a step beyond, and as long again as its jumps may come late (at most
-    LATE_STEPS steps each, and no more than the spread of the visit's start);
-    with ``aim``, the disturbance aims at the time of
-    that set (not earlier). ``programs[0]`` counts down the linear programs still
-    allowed."""
+    LATE_STEPS steps each, and no more than the spread of the visit's start). With
+    ``aim``, the disturbance aims at the time of that set (not earlier).
+    ``programs[0]`` counts down the linear programs still allowed."""
     a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]

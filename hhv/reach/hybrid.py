@@ -123,7 +123,7 @@ class HybridFlowpipe:
         best = np.full(D.shape[0], -math.inf)
         where: list = [None] * D.shape[0]
         for piece in self.pieces:
-            if modes is not None and piece.mode not in modes or not piece.sets:
+            if (modes is not None and piece.mode not in modes) or not piece.sets:
                 continue
             k = np.arange(len(piece.sets))
             keep = np.flatnonzero((piece.start_high + (k + 1) * piece.delta >= t0)
