@@ -110,6 +110,19 @@ def _solve(problem: cp.Problem) -> tuple[str, float]:
     return str(problem.status), time.perf_counter() - start
 
 
+def _least_trace(P, constraints: list):
+    """(the symmetric part of P's value, the solver's status, solve time in s) for
+    min trace(P) subject to ``constraints``, or the failed Certificate that says the
+    solver's status."""
+    import cvxpy as cp
+
+    status, elapsed = _solve(cp.Problem(cp.Minimize(cp.trace(P)), constraints))
+    if status != cp.OPTIMAL or P.value is None:
+        return Certificate(False, status, f"the solver returned {status}", solve_time_s=elapsed,
+                           solves=1)
+    return (P.value + P.value.T) / 2, status, elapsed
+
+
 def bounded_real(A, B, C, D, gamma: float) -> Certificate:
     """A certificate P of ||G||_inf < gamma (bounded real lemma), checked in numpy."""
     import cvxpy as cp
@@ -123,13 +136,10 @@ def bounded_real(A, B, C, D, gamma: float) -> Certificate:
     # a margin relative to each block, so that the scaled numpy check has room
     relative = cp.bmat([[P, np.zeros((n, m + p))],
                         [np.zeros((m + p, n)), gamma * np.eye(m + p)]])
-    constraints = [P >> np.eye(n) * 1e-6, (lmi + lmi.T) / 2 + 1e-6 * relative << 0]
-    problem = cp.Problem(cp.Minimize(cp.trace(P)), constraints)
-    status, elapsed = _solve(problem)
-    if status != cp.OPTIMAL or P.value is None:
-        return Certificate(False, status, f"the solver returned {status}", solve_time_s=elapsed,
-                           solves=1)
-    Pv = (P.value + P.value.T) / 2
+    solved = _least_trace(P, [P >> np.eye(n) * 1e-6, (lmi + lmi.T) / 2 + 1e-6 * relative << 0])
+    if isinstance(solved, Certificate):
+        return solved
+    Pv, status, elapsed = solved
     M = np.block([[A.T @ Pv + Pv @ A, Pv @ B, C.T], [B.T @ Pv, -gamma * np.eye(m), D.T],
                   [C, D, -gamma * np.eye(p)]])
     absP = np.abs(Pv)
@@ -272,12 +282,10 @@ def common_lyapunov(matrices: list[np.ndarray]) -> Certificate:
     constraints = [P >> np.eye(n), P << 1e6 * np.eye(n)]
     constraints += [(A.T @ P + P @ A + (A.T @ P + P @ A).T) / 2 + margin * P << 0
                     for A in matrices]
-    problem = cp.Problem(cp.Minimize(cp.trace(P)), constraints)
-    status, elapsed = _solve(problem)
-    if status != cp.OPTIMAL or P.value is None:
-        return Certificate(False, status, f"the solver returned {status}", solve_time_s=elapsed,
-                           solves=1)
-    Pv = (P.value + P.value.T) / 2
+    solved = _least_trace(P, constraints)
+    if isinstance(solved, Certificate):
+        return solved
+    Pv, status, elapsed = solved
     checks = [negative_definite(A.T @ Pv + Pv @ A, np.abs(A.T) @ np.abs(Pv)
                                 + np.abs(Pv) @ np.abs(A)) for A in matrices]
     positive = positive_definite(Pv)
