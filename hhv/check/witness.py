@@ -280,11 +280,12 @@ def _flow(mode, xi: np.ndarray, t0: float, t1: float, x: np.ndarray, until=None)
     """solve_ivp of the mode's exact flow (its enclosure's terms at their true values)
     with the disturbance xi held, from x at t0 to t1 (DOP853, rtol 1e-10, dense output);
     ``until``, a function of (t, y), stops it where it falls to 0. None if it fails."""
+    A, u, enclosure = mode.A, mode.U.c + mode.U.G @ xi, mode.enclosure   # xi is held
+
     def rhs(_t, y):
-        value = mode.A @ y + mode.U.c + mode.U.G @ xi
-        if mode.enclosure is not None:
-            value = value + mode.enclosure.value(y)
-        return value
+        if enclosure is None:
+            return A @ y + u
+        return A @ y + u + enclosure.value(y)
 
     events = None
     if until is not None:
