@@ -29,6 +29,7 @@ is the description.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -369,7 +370,7 @@ class _Analysis:
     _enclosed: tuple | None = None
     _zero_inside: bool | None = None
 
-    @property
+    @functools.cached_property
     def by_name(self) -> dict[str, _Mode]:
         return {m.name: m for m in self.modes}
 
@@ -809,18 +810,21 @@ def check_never(model: Model, prop: Property) -> Result:
     linear, analysis, step, regions = prepared
     if regions is None:
         return _result(model, prop, Verdict.UNKNOWN, start, shape)
-    skipped = None
+    def meets(flowpipe) -> list:
+        return [_meets(flowpipe, region, prop.horizon) for region in regions]
+
+    skipped, found = None, None
     if analysis.enclosing:
-        for region in regions:
-            meetings, _closest, _n = _meets(analysis.probe, region, prop.horizon)
-            if meetings and analysis.zero_inside():
-                skipped = (region, meetings[0])
-                break
+        found = meets(analysis.probe)
+        hit = next(((r, m[0]) for r, (m, _c, _n) in zip(regions, found) if m), None)
+        if hit is not None and analysis.zero_inside():
+            skipped = hit
     flowpipe, rounds, why = analysis.enclosed() if skipped is None else (None, 0, "")
     guide = flowpipe if flowpipe is not None else analysis.probe
+    if found is None or guide is not analysis.probe:
+        found = meets(guide)
     report, first_meeting, programs = [], None, 0
-    for region in regions:
-        meetings, closest, n = _meets(guide, region, prop.horizon)
+    for region, (meetings, closest, n) in zip(regions, found):
         programs += n
         entry = {"region": region.text, "meets": bool(meetings)}
         if meetings:

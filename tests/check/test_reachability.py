@@ -32,6 +32,27 @@ property open on Room: always Heater.x < 2;
 """
 
 
+def _room_runs(rng, runs: int, horizon: float = 10.0):
+    """Simulated runs of ROOM's heater with random piecewise-constant disturbances
+    (d in [-0.05, 0.05], held 0.5 s): for each simulated segment, (on, its x values)."""
+    for _ in range(runs):
+        x, t, on = rng.uniform(0.6, 0.7), 0.0, True
+        while t < horizon:
+            d = rng.uniform(-0.05, 0.05)
+            level = 1.5 if on else 0.5
+
+            def event(_t, y, level=level):
+                return y[0] - level
+            event.terminal = True
+            span = (t, min(horizon, t + 0.5))
+            sol = solve_ivp(lambda _t, y, d=d, on=on: -y + (2 if on else 0) + d, span, [x],
+                            events=event, max_step=0.01, rtol=1e-10, atol=1e-12)
+            yield on, sol.y[0]
+            x, t = sol.y[0, -1], sol.t[-1]
+            if sol.status == 1:
+                on = not on
+
+
 def test_thermostat(tmp_path):
     path = tmp_path / "room.hhv"
     path.write_text(textwrap.dedent(ROOM))
@@ -43,23 +64,8 @@ def test_thermostat(tmp_path):
     upper, lower = (e["bound"] for e in warm.certificate["constraints"])
     assert upper >= 1.5 and -lower <= 0.5        # the invariants are reached
     # simulations with random disturbance signals stay inside the proved bounds
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        x, t, on = rng.uniform(0.6, 0.7), 0.0, True
-        while t < 10.0:
-            d = rng.uniform(-0.05, 0.05)
-            level = 1.5 if on else 0.5
-
-            def event(_t, y, level=level):
-                return y[0] - level
-            event.terminal = True
-            span = (t, min(10.0, t + 0.5))
-            sol = solve_ivp(lambda _t, y, d=d, on=on: -y + (2 if on else 0) + d, span, [x],
-                            events=event, max_step=0.01, rtol=1e-10, atol=1e-12)
-            assert np.all(sol.y[0] <= upper + 1e-9) and np.all(sol.y[0] >= -lower - 1e-9)
-            x, t = sol.y[0, -1], sol.t[-1]
-            if sol.status == 1:
-                on = not on
+    for _on, x in _room_runs(np.random.default_rng(3), 5):
+        assert np.all(x <= upper + 1e-9) and np.all(x >= -lower - 1e-9)
     # the heater stays on until x = 1.5 > 1.45: a simulated run shows it
     tight = found["tight"]
     assert tight.verdict is Verdict.VIOLATED and tight.witness["mode"] == "(on, run)"
@@ -98,6 +104,12 @@ def test_a_row_required_in_some_modes_only(tmp_path):
     assert low["constraint"] == "Heater.x > 0.4 where Heater in on"
     assert low["mode"] == "(on, run)" and high["mode"] == "(off, run)"
     assert -low["bound"] <= 0.5 and high["bound"] >= 1.5   # the two switching points
+    # independently: simulated runs keep each mode's proved bound in that mode
+    for on, x in _room_runs(np.random.default_rng(4), 5, horizon=5.0):
+        if on:
+            assert np.all(-x <= low["bound"] + 1e-9)
+        else:
+            assert np.all(x <= high["bound"] + 1e-9)
     # -x crosses -0.55 in off; on is entered at x = 0.5, already past it
     for name, mode, value in (("falling", "(off, run)", -0.55), ("start", "(on, run)", -0.5)):
         witness = found[name].witness
