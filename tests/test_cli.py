@@ -47,7 +47,7 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
                 result["certificate"]["solver"]["name"] == "clarabel"
     verdicts = {(r["system"], r["property"]): r["verdict"] for r in report["results"]}
     assert verdicts[("Mission", "task_order")] == "proved"
-    assert verdicts[("Mission", "tasks_reachable")] == "unknown"  # needs timing
+    assert verdicts[("Mission", "tasks_reachable")] == "proved"  # by a simulated run
     assert verdicts[("Formation", "consistent")] == "proved"
     assert verdicts[("Mission", "hover_in_wind")] == "proved"
 
@@ -60,7 +60,7 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     target = tmp_path / "report.json"
     out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
     assert out.returncode == 3 and out.stdout == ""
-    assert json.loads(target.read_text())["summary"]["unknown"] == 4
+    assert json.loads(target.read_text())["summary"]["unknown"] == 3
 
 
 def test_show_text_lists_the_tuple(specs_dir):

@@ -12,9 +12,11 @@ states are not checked along it. So the abstraction decides soundly:
   single run to show;
 * the other outcomes give a path that only *possibly* is a run. It becomes a
   witness when it can be taken at time 0 (an LP over the initial set, the
-  guards and the invariants on the way finds an initial state): then the
-  verdict is ``proved`` (existential) or ``violated`` (universal) and the
-  witness replays it; otherwise ``unknown``, with the path.
+  guards and the invariants on the way finds an initial state), or else when a
+  simulation takes it (:func:`hhv.check.reachability.timed_run`: the centre
+  of the initial set and of every disturbance, each edge as soon as its guard
+  holds): then the verdict is ``proved`` (existential) or ``violated``
+  (universal) and the witness replays it; otherwise ``unknown``, with the path.
 
 Formulas with both quantifiers are ``unknown``.
 """
@@ -25,6 +27,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
+from hhv.check.reachability import timed_run
 from hhv.check.verdict import Result, Verdict
 from hhv.compose.product import (
     ModeTuple,
@@ -304,6 +307,11 @@ def _enabled_at_start(system: System, product: Product, kripke: _Kripke, mode: M
     return any(enabled_throughout_init(system, raw_initial, [e]) for e in edges)
 
 
+def _reached(run: dict) -> str:
+    """When the simulated run enters its last mode."""
+    return f" (it enters {run['run'][-1]['mode']} at t = {run['run'][-1]['from_s']:.4g} s)"
+
+
 def _path_json(product: Product, path: list[ModeTuple]) -> list[dict]:
     return [dict(zip(product.components, mode)) for mode in path]
 
@@ -370,13 +378,23 @@ def check_ctl(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the {what} in the "
                        "abstraction stays in one mode forever; whether time allows that "
                        "needs reachability analysis", method=method)
+    verdict = Verdict.VIOLATED if universal else Verdict.PROVED
     replays = [_replay(system, product, kripke, p) for p in paths]
     if all(r is not None for r in replays):
-        verdict = Verdict.VIOLATED if universal else Verdict.PROVED
         witness = replays[0] if len(replays) == 1 else {"kind": "runs", "runs": replays}
         return _result(model, prop, verdict, start, f"{note}; the {what} "
                        f"{_labels(paths[0])} is a run at time 0 (replayed from an initial "
                        "state found by LP)", witness, method=method)
+    runs = [r if r is not None else timed_run(model, prop, p, _edges_along(kripke, p))
+            for r, p in zip(replays, paths)]
+    if all(r is not None for r in runs):
+        witness = runs[0] if len(runs) == 1 else {"kind": "runs", "runs": runs}
+        timed = next(r for r in runs if r["kind"] == "simulated run")
+        return _result(model, prop, verdict, start, f"{note}; the {what} "
+                       f"{_labels(paths[0])} is a run: simulated from the centre of the "
+                       "initial set with every disturbance at the centre of its bound, each "
+                       f"edge taken as soon as its guard holds{_reached(timed)}",
+                       witness, method=f"{method}, simulated run")
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible {what} "
                    f"{_labels(paths[0])}: only timing can tell whether it is a run "
                    "(untimed abstraction)", {"kind": "possible path",

@@ -37,7 +37,8 @@ import numpy as np
 from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import Row, find_region_witness, find_witness
+from hhv.check.witness import PathMode, Row, find_region_witness, find_witness, \
+    simulate_path
 from hhv.compose.product import ProductEdge, _Context, analysed_product, composed_flows
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
@@ -142,37 +143,52 @@ class _Linearised:
         except NotEnclosable as reason:
             raise _Unsupported(f"the flow in ({', '.join(mode)}): {reason}") from None
 
-    def halfspaces(self, atoms, read) -> list[tuple[np.ndarray, float]]:
-        """Half-spaces of the affine atoms, each expression mapped by ``read``."""
+    def halfspaces(self, atoms, read, strict: list | None = None
+                   ) -> list[tuple[np.ndarray, float]]:
+        """Half-spaces of the affine atoms, each expression mapped by ``read``.
+
+        By default an atom that is not affine after substitution is left out (that only
+        enlarges a set). With a list ``strict``, every atom must give half-spaces (else
+        _Unsupported: a simulated run must keep them all), and ``strict`` receives, for
+        each half-space, whether its atom is a strict inequality."""
         found = []
         for atom in atoms:
-            if not isinstance(atom, LinearConstraint):
-                continue
-            left, right = affine_form(read(atom.lhs)), affine_form(read(atom.rhs))
-            if left is None or right is None:
+            form = None
+            if isinstance(atom, LinearConstraint):
+                left, right = affine_form(read(atom.lhs)), affine_form(read(atom.rhs))
+                if left is not None and right is not None:
+                    form = left.plus(right.scaled(-np.ones((1, 1))))
+                    if any(v not in self.offsets for v in form.coefficients):
+                        form = None
+            if form is None:
+                if strict is not None:
+                    raise _Unsupported(f"the condition {getattr(atom, 'text', atom)} is not "
+                                       "linear in the states")
                 continue  # not decided: leaving it out only enlarges the set
-            form = left.plus(right.scaled(-np.ones((1, 1))))
-            if any(v not in self.offsets for v in form.coefficients):
-                continue
             a = self.matrix(form)[0]
             c = float(form.constant[0, 0])
-            if atom.op in ("<", "<=", "=="):
-                found.append((a, -c))
-            if atom.op in (">", ">=", "=="):
-                found.append((-a, c))
+            rows = ([(a, -c)] if atom.op in ("<", "<=", "==") else []) + \
+                ([(-a, c)] if atom.op in (">", ">=", "==") else [])
+            found += rows
+            if strict is not None:
+                strict += [atom.op in ("<", ">")] * len(rows)
         return found
 
-    def edge(self, edge: ProductEdge) -> LinearEdge:
-        """The chain of ``edge`` as one guarded affine jump."""
+    def edge(self, edge: ProductEdge, exact: bool = False) -> LinearEdge:
+        """The chain of ``edge`` as one guarded affine jump. ``exact``: every guard atom
+        must be a closed linear constraint (else _Unsupported), for a simulated run."""
         M, offset = np.eye(self.n), np.zeros(self.n)
         guard: list[tuple[np.ndarray, float]] = []
         for step in edge.chain or (edge,):
             for move in step.moves:
                 i = self.context.index[move.component]
+                strict: list | None = [] if exact else None
                 for a, b in self.halfspaces(move.edge.guard.atoms,
                                             lambda e, i=i, m=step.source:
-                                            self.context.qualified(i, e, m)):
+                                            self.context.qualified(i, e, m), strict):
                     guard.append((a @ M, b - a @ offset))  # pulled back through the resets
+                if strict is not None and any(strict):
+                    raise _Unsupported("a strict guard holds only after its boundary")
             reset = self.context.reset_map(step.moves, step.source)
             R, r = np.eye(self.n), np.zeros(self.n)
             for name, dim in self.states.items():
@@ -681,6 +697,67 @@ def _row_key(a: np.ndarray, b: float) -> bytes:
     """a.x <= b up to a positive factor."""
     s = float(np.max(np.abs(a))) or 1.0
     return (np.round(np.append(a / s, b / s), 12) + 0.0).tobytes()   # + 0.0: no -0.0
+
+
+RUN_LIMIT_S = 1000.0
+"""The longest run (model time, s) that :func:`timed_run` simulates."""
+
+
+def _path_mode(linear: _Linearised, mode) -> PathMode:
+    """The product mode's flow with every disturbance at its bound's centre, and all the
+    rows of its invariant (each atom must be linear: a simulated run keeps them all)."""
+    A, U, enclosure = linear.flow(mode)
+    rows, strict = [], []
+    for i, a in enumerate(linear.system.components):
+        rows += linear.halfspaces(a.modes[mode[i]].invariant.atoms,
+                                  lambda e, i=i, m=mode: linear.context.qualified(i, e, m),
+                                  strict)
+    H, b = (np.array([h for h, _b in rows]).reshape(-1, linear.n),
+            np.array([b for _h, b in rows], dtype=float))
+    return PathMode(_mode_name(mode), A, U.c, enclosure, H, b, np.array(strict, dtype=bool))
+
+
+def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
+              ) -> dict | None:
+    """A run of the property's system along ``path`` (product modes, each entered by the
+    product edge before it in ``edges``) as a witness, or None when this search finds
+    none: from the centre of the initial set, with every disturbance at the centre of
+    its bound, each edge taken as soon as its guard holds, and a self-loop of a mode
+    (with a guard or a reset) where an invariant row reaches its bound
+    (:func:`hhv.check.witness.simulate_path`)."""
+    try:
+        linear = _Linearised(model, prop)
+        product = analysed_product(linear.system)
+        raw, chain = product.initial_chains[path[0]]
+        if chain:
+            return None
+        modes = [_path_mode(linear, m) for m in path]
+        jumps = [linear.edge(e, exact=True) for e in edges]
+        loops = []
+        for m in path:
+            loops.append([])
+            for e in product.edges:
+                if e.source == m and e.target == m:
+                    loop = linear.edge(e, exact=True)
+                    if loop.guard or np.any(loop.M != np.eye(linear.n)) or np.any(loop.c):
+                        loops[-1].append(loop)
+    except _Unsupported:
+        return None
+    x0 = np.asarray(_initial_set(linear, raw).center, dtype=float)
+    entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
+    if entries is None:
+        return None
+    layout = _layout(linear)
+    return {"kind": "simulated run", "mode": entries[-1][0], "time_s": entries[-1][1],
+            "run": [{"mode": name, "from_s": t} for name, t in entries],
+            "initial_state": x0.tolist(),
+            "state_layout": [[name, dim] for name, dim in layout["states"]],
+            "disturbance": [{"from_s": 0.0, "xi": [0.0] * sum(d for _n, d in
+                                                             layout["disturbances"])}],
+            "disturbance_layout": [[name, dim] for name, dim in layout["disturbances"]],
+            "note": "w = centre + radius * xi over each disturbance's bound (xi = 0: the "
+                    "centre); each jump of 'run' is taken at its 'from_s', where its guard "
+                    "holds"}
 
 
 def _initial_set(linear: _Linearised, mode) -> Box:

@@ -477,3 +477,111 @@ def _append(cells: list, s0: float, s1: float, xi: np.ndarray) -> None:
         cells[-1] = (cells[-1][0], s1, xi)
     else:
         cells.append((s0, s1, xi))
+
+
+PATH_EVENTS = 10_000
+"""Events (guards met, invariant bounds reached) a simulated path may take."""
+
+
+@dataclass(frozen=True)
+class PathMode:
+    """A mode of a path to simulate: x' = A x + u (+ the enclosure's terms at their true
+    values) while H x <= b, ``strict`` marking the rows of strict inequalities."""
+
+    name: str
+    A: np.ndarray
+    u: np.ndarray
+    enclosure: object
+    H: np.ndarray
+    b: np.ndarray
+    strict: np.ndarray
+
+
+def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.ndarray,
+                  limit_s: float) -> dict | None:
+    """A run through ``modes`` from x0, or None when there is none of this kind.
+
+    ``jumps[j]`` is the edge (a LinearEdge: closed guard rows, x := M x + c) from mode j
+    to mode j + 1; it is taken as soon as its guard holds. ``loops[j]`` are mode j's
+    self-loops, taken only where an invariant row reaches its bound (the zigzag's legs).
+    Each mode's flow is integrated (solve_ivp, DOP853, rtol 1e-10) with the rows of the
+    guard and of the invariant as events. The run fails where an invariant row would be
+    crossed and no edge can be taken, where a strict row is reached, or after ``limit_s``
+    s. Returns the entry time of each visit: [(mode name, time)]."""
+    x, t = np.asarray(x0, dtype=float), 0.0
+    entries = []
+    events_left = PATH_EVENTS
+    for j, mode in enumerate(modes):
+        entries.append((mode.name, t))
+        while True:
+            slack = mode.b - mode.H @ x
+            tol = 1e-9 * np.maximum(1.0, np.abs(mode.b))
+            if np.any(slack < -tol) or np.any(mode.strict & (slack <= tol)):
+                return None               # the invariant does not hold here
+            if j + 1 == len(modes):
+                return entries
+            if _guard_holds(jumps[j], x):
+                break
+            events = [_below(jumps[j].guard)] + [_crossing(h, c) for h, c in
+                                                  zip(mode.H, mode.b)]
+            sol = _flow_events(mode, t, limit_s, x, events)
+            if sol is None or sol.status != 1:
+                return None               # no event before the limit: the guard never holds
+            hit = next(i for i, times in enumerate(sol.t_events) if times.size)
+            if hit and mode.strict[hit - 1]:
+                return None               # a strict row reached: not a run from here
+            events_left -= 1
+            if events_left == 0 or float(sol.t_events[hit][0]) <= t:
+                return None               # no progress (an event at once, or Zeno)
+            t, x = float(sol.t_events[hit][0]), sol.y_events[hit][0]
+            if _guard_holds(jumps[j], x):
+                break
+            loop = next((e for e in loops[j] if _guard_holds(e, x)), None)
+            if loop is None:
+                return None               # blocked: the invariant forces a jump it lacks
+            x = loop.M @ x + loop.c
+            entries.append((mode.name, t))
+        x = jumps[j].M @ x + jumps[j].c
+    return None
+
+
+def _guard_holds(edge, x: np.ndarray) -> bool:
+    return all(h @ x <= b + 1e-9 * max(1.0, abs(b)) for h, b in edge.guard)
+
+
+def _below(guard):
+    """An event where every row of the guard holds (its largest excess falls to 0)."""
+    def event(_t, y):
+        return max((h @ y - b for h, b in guard), default=-1.0)
+    event.terminal, event.direction = True, -1
+    return event
+
+
+def _crossing(h: np.ndarray, b: float):
+    """An event where the invariant row h.x <= b reaches its bound."""
+    def event(_t, y):
+        return h @ y - b
+    event.terminal, event.direction = True, 1
+    return event
+
+
+def _flow_events(mode: PathMode, t0: float, t1: float, x: np.ndarray, events):
+    """solve_ivp of the mode's flow from x at t0 towards t1, stopped by ``events``."""
+    if t1 <= t0:
+        return None
+    A, u, enclosure = mode.A, mode.u, mode.enclosure
+
+    def rhs(_t, y):
+        return A @ y + u + (0.0 if enclosure is None else enclosure.value(y))
+
+    sol = solve_ivp(rhs, (t0, t1), x, method="DOP853", rtol=1e-10, atol=1e-12,
+                    events=events, dense_output=True)
+    if not sol.success:
+        return None
+    # an invariant row crossed and recrossed within one solver step has no sign change
+    # at the steps: check the rows on the dense output, ten points per step
+    grid = np.linspace(t0, sol.t[-1], 10 * len(sol.t) + 1)
+    tol = 1e-9 * np.maximum(1.0, np.abs(mode.b))
+    if np.any(mode.H @ sol.sol(grid) > (mode.b + tol)[:, None]):
+        return None
+    return sol

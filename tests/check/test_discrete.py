@@ -61,12 +61,66 @@ def test_existential_witness_at_time_zero_is_proved_and_replays(tmp_path):
     assert all(s["time_s"] == 0.0 for s in steps) and steps[0]["events"] == ["go"]
 
 
-def test_a_witness_that_needs_time_is_unknown_not_proved(tmp_path):
-    # c needs x >= 5, and x = 0 at time 0: the untimed path exists, the zero-time run not
+def test_a_witness_that_needs_time_is_a_simulated_run(tmp_path):
+    # c needs x >= 5, and x = 0 at time 0: no zero-time run, but the clock gets there
     found = results(tmp_path, "property reach_c on S: ctl EF M in c;\n")["reach_c"]
-    assert found.verdict is Verdict.UNKNOWN
-    assert "only timing can tell" in found.message
-    assert found.witness["kind"] == "possible path"
+    assert found.verdict is Verdict.PROVED and "simulated" in found.method
+    witness = found.witness
+    assert witness["kind"] == "simulated run"
+    assert [s["mode"] for s in witness["run"]] == ["(a, n1)", "(c, n2)"]
+    assert witness["run"][1]["from_s"] == pytest.approx(5.0, abs=1e-9)
+    # the universal dual has the same run as its counterexample
+    found = results(tmp_path, "property never_c on S: ctl AG not M in c;\n")["never_c"]
+    assert found.verdict is Verdict.VIOLATED
+    assert found.witness["run"][1]["from_s"] == pytest.approx(5.0, abs=1e-9)
+
+
+TIMED = """\
+automaton T {
+  state x;
+  state y;
+  state n;
+  mode a { flow { der(x) = 1; der(y) = 2; der(n) = 0; } inv { y <= 1; } }
+  mode b { flow { der(x) = 1; der(y) = 0; der(n) = 0; } inv { x <= 1; } }
+  mode c { flow { der(x) = 0; der(y) = 0; der(n) = 0; } }
+  initial a { x in point(0); y in point(0); n in point(0); }
+  edge a -> c when x >= 1;
+  edge a -> b when y >= 1 reset { x := 0; };
+  edge b -> b when x >= 1 reset { x := 0; n := n + 1; };
+  edge b -> c when n >= 3;
+}
+"""
+
+
+SMALL = "automaton T2 { mode m { } initial m { } }\nsystem S = T || T2;\n"
+
+
+def test_a_path_that_no_run_takes_stays_unknown(tmp_path):
+    """a -> c needs x >= 1, but the invariant y <= 1 ends a at t = 0.5 with x = 0.5: the
+    untimed path a -> c (the shortest) exists, no run takes it, and it must not be
+    proved. (c is reached through b, which the search does not try: unknown.) The path
+    to b is a run, with the jump at t = 0.5."""
+    path = tmp_path / "t.hhv"
+    path.write_text(TIMED + SMALL + "property direct on S: ctl EF T in c;\n"
+                    "property to_b on S: ctl E[ not T in c U T in b ];\n")
+    found = {r.property: r for r in check_file(path)}
+    assert found["direct"].verdict is Verdict.UNKNOWN
+    assert "only timing can tell" in found["direct"].message
+    assert found["to_b"].verdict is Verdict.PROVED
+    assert [s["from_s"] for s in found["to_b"].witness["run"]] == pytest.approx([0.0, 0.5])
+
+
+def test_a_self_loop_carries_the_run_where_the_invariant_ends(tmp_path):
+    """b's invariant x <= 1 ends each pass; the loop b -> b (x := 0, n := n + 1) is taken
+    there, three times, before b -> c (n >= 3): the zigzag's legs, in small."""
+    path = tmp_path / "t.hhv"
+    path.write_text(TIMED.replace("edge a -> c when x >= 1;\n", "") + SMALL +
+                    "property reach_c on S: ctl EF T in c;\n")
+    (found,) = check_file(path)
+    assert found.verdict is Verdict.PROVED
+    run = found.witness["run"]
+    assert [s["mode"] for s in run] == ["(a, m)"] + ["(b, m)"] * 4 + ["(c, m)"]
+    assert [s["from_s"] for s in run] == pytest.approx([0, 0.5, 1.5, 2.5, 3.5, 3.5])
 
 
 def test_unreachable_in_the_abstraction_is_violated(tmp_path):
@@ -83,9 +137,11 @@ def test_universal_property_proved_and_refuted(tmp_path):
         property safe on S: ctl AG not M in d;
         property order on S: ctl not E[ not M in b U M in d ];
         """)
-    # N moves to n2 only when M is in c, which needs timing: the abstraction says n2 is
-    # possible, so AG not n2 is not proved; the counterexample needs x >= 5: unknown
-    assert found["never_n2"].verdict is Verdict.UNKNOWN
+    # N moves to n2 only when M is in c, which needs x >= 5: no zero-time run, but a
+    # simulated one (the clock reaches 5) is the counterexample
+    assert found["never_n2"].verdict is Verdict.VIOLATED
+    last = found["never_n2"].witness["run"][-1]
+    assert last["mode"] == "(c, n2)" and last["from_s"] == pytest.approx(5.0)
     # d is reached at time 0 by go, stuck: a replayable counterexample
     assert found["safe"].verdict is Verdict.VIOLATED
     assert [s["to"]["M"] for s in found["safe"].witness["steps"]] == ["b", "d"]
@@ -135,7 +191,13 @@ def test_case_study_properties(mission, formation, specs_dir):
     values = verdicts["emergency_reachable"].witness["initial_values"]
     assert np.allclose(values["Regulation.x_in"], 0) and values["MissionSupervisor.ts"] == [0]
     assert verdicts["task_order"].verdict is Verdict.PROVED
-    assert verdicts["tasks_reachable"].verdict is Verdict.UNKNOWN  # the clocks decide
+    # the nominal mission (no wind) is the witness: Hover3 at 16 + 15 + 60 + 35 + 42 + 20
+    # + 16 s, the zigzag's six legs each a visit
+    reached = verdicts["tasks_reachable"]
+    assert reached.verdict is Verdict.PROVED
+    entries = [(s["mode"], s["from_s"]) for s in reached.witness["run"]]
+    assert entries[-1][0].startswith("(Hover3_s") and entries[-1][1] == pytest.approx(204)
+    assert sum(m.startswith("(PathZ_s") for m, _t in entries) == 6
     assert verdicts["no_deadlock"].verdict is Verdict.PROVED
     verdicts = {r.property: r for r in check_file(specs_dir / "formation.hhv")}
     assert verdicts["consistent"].verdict is Verdict.PROVED

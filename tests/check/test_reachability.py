@@ -4,6 +4,7 @@ against simulations; and the honest unknown on the helicopter mission (Omega).""
 import textwrap
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from hhv.check.runner import check_file
@@ -282,6 +283,25 @@ def test_mission_findings_replay_on_the_spec_flows(repo_root):
         before = dict(witness, time_s=float(t),
                       run=[s for s in witness["run"] if s["from_s"] <= t])
         assert np.abs(_replay(model, before)[vx + 4:vx + 8]).max() < np.pi / 6
+
+
+def test_the_timed_witness_of_tasks_reachable_replays(repo_root):
+    """The mission's `EF Hover3_s` is proved by a simulated run (no wind): replayed on the
+    spec's own flows and resets, the reference is back at the start altitude when the run
+    enters Hover3 (ref.z_r = 0 is Descend's guard); the helicopter is above it by the lag
+    of the altitude loop on the 0.5 m/s ramp, v_climb / Kp_z = 0.5 / 0.3 m."""
+    from hhv.lang.loader import load
+
+    path = repo_root / "specs" / "helicopter" / "mission.hhv"
+    found = {r.property: r for r in check_file(path)}
+    witness = found["tasks_reachable"].witness
+    layout = witness["state_layout"]
+    ref = sum(d for _n, d in layout[:layout.index(["OfflinePlanner.ref", 4])])
+    x = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])])
+    y = _replay(load(path), witness)
+    assert abs(y[ref + 2]) < 1e-6
+    assert np.abs(y[x:x + 2] - y[ref:ref + 2]).max() < 0.1
+    assert y[x + 2] - y[ref + 2] == pytest.approx(-0.5 / 0.3, abs=0.01)
 
 
 def test_an_equality_is_never_proved_from_one_side(tmp_path):
