@@ -1,7 +1,8 @@
 """The Fig. 10 mission: the time, peak memory and verdicts of its Inv_R properties.
 
 Runs `hhv check --format json` on specs/helicopter/mission.hhv (attitude, flapping)
-and on the findings in docs/examples/ (above_ground and yaw_rate; speed; tracking),
+and on the findings in docs/examples/ (above_ground, yaw_rate and mission_ends; speed;
+tracking),
 each file in its own process, as a user or a CI job runs it, and prints per file the
 wall time (start-up and imports included) and the peak resident memory of that
 process; per property, the verdict, its time, and the margin or the witness.
@@ -47,11 +48,14 @@ def main() -> None:
         print(f"{path.relative_to(ROOT)}: {wall:.2f} s (best of {args.repeat}), "
               f"peak {memory:.0f} MB resident")
         for r in results:
-            if not r["method"].startswith("hybrid reachability"):
+            if not r["method"].startswith(("hybrid reachability", "simulated run")):
                 continue
             witness = r.get("witness")
-            if witness:
+            if witness and "constraint" in witness:
                 detail = (f"witness: {witness['constraint']} = {witness['value']:.4g} at "
+                          f"t = {witness['time_s']:.4g} s in {witness['mode']}")
+            elif witness:        # eventually: a run that avoids the goal
+                detail = (f"witness: a run that ends ({witness['ends']}) at "
                           f"t = {witness['time_s']:.4g} s in {witness['mode']}")
             elif r.get("margin") is not None:
                 detail = f"margin {r['margin']:.4g}"

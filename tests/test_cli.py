@@ -31,10 +31,7 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
             "witness"}
     for result in report["results"]:
         assert keys <= set(result)
-        if result["method"] == "none":
-            assert result["verdict"] == "unknown"
-            assert "not supported yet" in result["message"]
-        elif result["method"].startswith("untimed product"):
+        if result["method"].startswith("untimed product"):
             assert "untimed abstraction" in result["message"]
         elif result["method"].startswith("hybrid reachability"):
             # the mission's attitude and flapping: even the small-angle model's sets pass
@@ -60,7 +57,7 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     target = tmp_path / "report.json"
     out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
     assert out.returncode == 3 and out.stdout == ""
-    assert json.loads(target.read_text())["summary"]["unknown"] == 3
+    assert json.loads(target.read_text())["summary"]["unknown"] == 2
 
 
 def test_show_text_lists_the_tuple(specs_dir):
@@ -135,7 +132,7 @@ def test_unsupported_property_kinds_are_never_proved(tmp_path):
         property reach on S: eventually A in m within 1 [s];
     """))
     results = check_file(spec)
-    assert [r.verdict.value for r in results] == ["unknown", "proved", "unknown", "unknown"]
+    assert [r.verdict.value for r in results] == ["unknown", "proved", "unknown", "proved"]
     # reachability is bounded in time
     assert "horizon" in results[0].message and "horizon" in results[2].message
-    assert "not supported yet" in results[3].message
+    assert "every initial mode" in results[3].message   # A starts in m

@@ -1,4 +1,5 @@
-"""``always P`` and ``never P`` by hybrid reachability of a system's product.
+"""``always P``, ``never P`` and ``eventually P within T`` by hybrid reachability of a
+system's product.
 
 The collapsed product (hhv.compose) gives the modes and the edges (chains of
 product edges at one instant). When every mode's composed flow is affine in the
@@ -23,8 +24,10 @@ open, the product becomes linear hybrid automata for
 to the property's horizon, and the search was complete (no jump bound cut it short).
 ``never P`` is proved when no such set meets any region of P. Either is violated
 when a simulated run of the model's own flows breaks it (:mod:`hhv.check.witness`).
-Anything else is unknown, with the reason. docs/reachability.md, sections 4 to 4.3,
-is the description.
+``eventually P within T`` (bounded liveness, :func:`check_eventually`) is violated by a
+simulated run that avoids P or is time-locked, and proved from the same sets when clocks
+end every visit outside P by T. Anything else is unknown, with the reason.
+docs/reachability.md, sections 4 to 4.4, is the description.
 """
 
 from __future__ import annotations
@@ -37,8 +40,8 @@ import numpy as np
 from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import PathMode, Row, find_region_witness, find_witness, \
-    simulate_path
+from hhv.check.witness import PathMode, Row, avoiding_run, find_region_witness, \
+    find_witness, simulate_path
 from hhv.compose.product import ProductEdge, _Context, analysed_product, composed_flows
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
@@ -51,6 +54,8 @@ from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid, supports
 from hhv.sets import Box, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
+LIVENESS = "simulated run (bounded liveness)"
+LIVENESS_PROOF = "hybrid reachability (zonotopes, bounded liveness)"
 
 
 class _Unsupported(Exception):
@@ -58,8 +63,8 @@ class _Unsupported(Exception):
 
 
 def _result(model, prop, verdict, start, message, margin=None, certificate=None,
-            witness=None) -> Result:
-    method = METHOD + (" (small-angle model)" if prop.linearised else "")
+            witness=None, method=METHOD) -> Result:
+    method += " (small-angle model)" if prop.linearised else ""
     if prop.linearised:
         message += ("; this is about the small-angle model (sines and cosines at zero "
                     "arguments), an approximation of the spec's flows")
@@ -739,16 +744,26 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
             for e in product.edges:
                 if e.source == m and e.target == m:
                     loop = linear.edge(e, exact=True)
-                    if loop.guard or np.any(loop.M != np.eye(linear.n)) or np.any(loop.c):
+                    if _changes(linear, loop, m, m):
                         loops[-1].append(loop)
     except _Unsupported:
         return None
-    x0 = np.asarray(_initial_set(linear, raw).center, dtype=float)
+    x0 = _initial_point(linear, raw)
+    if x0 is None:
+        return None
     entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
     if entries is None:
         return None
+    return _centred_run(linear, x0, entries, entries[-1][1], "where its guard holds")
+
+
+def _centred_run(linear: _Linearised, x0: np.ndarray, entries: list, time_s: float,
+                 where: str) -> dict:
+    """The witness of a run simulated with every disturbance at its centre, in the format
+    of an `always` witness (docs/reachability.md 4.2): the entry (mode, time) of each
+    visit, up to ``time_s``; each jump taken ``where``."""
     layout = _layout(linear)
-    return {"kind": "simulated run", "mode": entries[-1][0], "time_s": entries[-1][1],
+    return {"kind": "simulated run", "mode": entries[-1][0], "time_s": time_s,
             "run": [{"mode": name, "from_s": t} for name, t in entries],
             "initial_state": x0.tolist(),
             "state_layout": [[name, dim] for name, dim in layout["states"]],
@@ -756,8 +771,27 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
                                                              layout["disturbances"])}],
             "disturbance_layout": [[name, dim] for name, dim in layout["disturbances"]],
             "note": "w = centre + radius * xi over each disturbance's bound (xi = 0: the "
-                    "centre); each jump of 'run' is taken at its 'from_s', where its guard "
-                    "holds"}
+                    f"centre); each jump of 'run' is taken at its 'from_s', {where}"}
+
+
+def _changes(linear: _Linearised, edge: LinearEdge, source, target) -> bool:
+    """False for a self-loop with no guard and the identity reset: taking it is the same
+    as staying (docs/composition.md), and it never ends a mode."""
+    return bool(edge.guard) or source != target or bool(np.any(edge.M != np.eye(linear.n))) \
+        or bool(np.any(edge.c))
+
+
+def _initial_point(linear: _Linearised, mode) -> np.ndarray | None:
+    """The centre of the interval hull of Init in ``mode``, if it lies in Init (every
+    component's set contains its part), for a simulated run; else None."""
+    x0 = np.asarray(_initial_set(linear, mode).center, dtype=float)
+    for i, a in enumerate(linear.system.components):
+        condition = next(c for c in a.init if c.mode == mode[i])
+        for state, bound in condition.sets.items():
+            o = linear.offsets[f"{a.name}.{state}"]
+            if not bound.contains(x0[o:o + bound.dim]):
+                return None
+    return x0
 
 
 def _initial_set(linear: _Linearised, mode) -> Box:
@@ -968,4 +1002,166 @@ def check_never(model: Model, prop: Property) -> Result:
                    "help; no simulated witness was found", None, certificate)
 
 
-ANALYSES = {PropertyKind.ALWAYS: check_always, PropertyKind.NEVER: check_never}
+def check_eventually(model: Model, prop: Property) -> Result:
+    """``eventually P within T``: every run reaches P by T s (UPPAAL's A<> P with a
+    time bound; a run that no edge or flow can extend, a time-lock, ends without P).
+    P is a formula over the product's modes. Proved when P holds in every initial
+    mode, or from the reachable sets (:func:`_liveness`); violated by a simulated run
+    that avoids P up to T or is time-locked before
+    (:func:`hhv.check.witness.avoiding_run`); otherwise unknown (docs/reachability.md
+    4.4)."""
+    start = time.perf_counter()
+    T = prop.within
+    if not all(isinstance(a, ModePredicate) for a in _atoms(prop.predicate)):
+        return _result(model, prop, Verdict.UNKNOWN, start, "this analysis handles a "
+                       "predicate over the modes (Comp in mode, and, or, not); a region of "
+                       "the states to reach has none yet", method=LIVENESS)
+    try:
+        linear = _Linearised(model, prop)
+    except _Unsupported as reason:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}",
+                       method=LIVENESS)
+    product = analysed_product(linear.system)
+    index = linear.context.index
+    goal = {_mode_name(m) for m in product.modes if _holds(prop.predicate, m, index)}
+    outside = [m for m in product.initial if _mode_name(m) not in goal]
+    if not outside:
+        return _result(model, prop, Verdict.PROVED, start, "it holds in every initial mode, "
+                       "at time 0", method=LIVENESS)
+    cache: dict = {}
+
+    def mode_of(mode) -> PathMode:
+        if mode not in cache:
+            cache[mode] = _path_mode(linear, mode)
+        return cache[mode]
+
+    by_name = {_mode_name(m): m for m in product.modes}
+
+    def edges(name: str):
+        out, exact = [], True
+        for e in product.edges:
+            if e.source != by_name[name]:
+                continue
+            try:
+                edge = linear.edge(e, exact=True)
+                target = mode_of(e.target)
+            except _Unsupported:
+                exact = False
+                continue
+            if _changes(linear, edge, e.source, e.target):
+                out.append((edge, target))
+        return exact, out
+
+    for mode in outside:
+        raw, chain = product.initial_chains[mode]
+        if chain:
+            continue
+        x0 = _initial_point(linear, raw)
+        if x0 is None:
+            continue
+        try:
+            run = avoiding_run(mode_of(mode), x0, edges, goal, T)
+        except _Unsupported:
+            continue
+        if run is None:
+            continue
+        last, when = run["entries"][-1][0], run["end_s"]
+        how = (f"stays out of it up to t = {T:g} s, in {last}" if run["ends"] == "horizon"
+               else f"is time-locked at t = {when:.4g} s in {last} (an invariant row "
+               "reaches its bound and no edge can be taken): a run that ends without it")
+        witness = _centred_run(linear, x0, run["entries"], when,
+                               "where an invariant row reaches its bound")
+        witness["ends"] = run["ends"]
+        return _result(model, prop, Verdict.VIOLATED, start, f"a run {how}: simulated from "
+                       "the centre of the initial set with every disturbance at the centre "
+                       "of its bound, an edge taken only where an invariant ends a mode",
+                       witness=witness, method=LIVENESS)
+    try:
+        why = _liveness(model, prop, linear, product, goal, mode_of)
+    except _Unsupported as reason:
+        why = f"not supported here: {reason}"
+    if why is None:
+        return _result(model, prop, Verdict.PROVED, start, f"every run enters it by t = {T:g} "
+                       "s: the reachable sets leave every mode outside it by then, each "
+                       "visit ended by a clock row of its invariant where an edge is enabled "
+                       "from every state, and no set reaches another invariant bound (no "
+                       "run is time-locked)", method=LIVENESS_PROOF)
+    return _result(model, prop, Verdict.UNKNOWN, start, "no run that avoids it up to "
+                   f"t = {T:g} s was found (from the centre of the initial set and of every "
+                   "disturbance, taking an edge only where an invariant ends a mode), and "
+                   f"the reachable sets do not prove it: {why}", method=LIVENESS)
+
+
+def _liveness(model: Model, prop: Property, linear: _Linearised, product, goal: set,
+              mode_of) -> str | None:
+    """None when the reachable sets up to T = ``prop.within`` show that every run enters
+    the ``goal`` modes by T, else why not. Every visit outside the goal must
+    * be over by T: the window of its last set ends by T;
+    * be ended by a clock row of its invariant (a row whose value moves at a fixed rate,
+      the same for every state of the visit; :class:`hhv.reach.hybrid.Piece` ``end``)
+      before the horizon, and at that instant some edge must be enabled from every state
+      of the time-point set (its guard and the target's invariant after the reset hold
+      on the whole set);
+    * keep every other row of its invariant (all of them, the rows of `always`
+      properties included) strictly inside its bound on every set.
+    A run that never enters the goal would then be in a set of a visit outside it at
+    every instant up to T; it cannot be time-locked (no set reaches a bound where no edge
+    is enabled, and where a clock ends the visit one is), nor be outside the goal after
+    T, nor take more than the jumps of a complete search."""
+    T = prop.within
+    analysis = _reach(model, linear, T, prop.step or T / 1000, prop.linearised)
+    flowpipe, _rounds, why = analysis.enclosed()
+    if flowpipe is None:
+        return f"the enclosure of the nonlinear terms did not close ({why})"
+    if not flowpipe.complete:
+        return flowpipe.reason
+    by_name = {_mode_name(m): m for m in product.modes}
+    for piece in flowpipe.pieces:
+        if piece.mode in goal or not piece.sets:
+            continue
+        last = piece.window(len(piece.sets) - 1)[1]
+        if last > T * (1 + 1e-9):
+            return f"runs may be in {piece.mode} until t = {last:.4g} s"
+        if piece.end is None:
+            return (f"no clock row of its invariant ends the visit to {piece.mode} that "
+                    f"starts at t = {piece.start_low:.4g} s, before t = {T:g} s")
+        mode = by_name[piece.mode]
+        target = mode_of(mode)
+        A, U, enclosure = linear.flow(mode)
+        moved = np.zeros(linear.n, dtype=bool)    # rows with sines and cosines in them
+        for offset, polynomial in (enclosure.polynomials.items() if enclosure else ()):
+            moved[offset:offset + polynomial.shape[0]] = True
+        tops = supports(target.H, piece.sets).max(axis=0)
+        for h, b, strict, top in zip(target.H, target.b, target.strict, tops):
+            # a closed clock row: its value moves at a fixed rate, the same for every
+            # state of the visit (one value on the time-point set where the visit ends)
+            clock = not strict and not np.any(h @ A) and not np.any(h @ U.G) \
+                and not np.any(h[moved]) and not np.any(h @ piece.end.G)
+            if not clock and top >= b - 1e-9 * max(1.0, abs(b)):
+                return (f"a set of {piece.mode} reaches the bound of an invariant row there "
+                        "(a run may be time-locked)")
+        if not any(_enabled_everywhere(linear.edge(e, exact=True), mode_of(e.target),
+                                       piece.end)
+                   for e in product.edges if e.source == mode):
+            return (f"where a clock ends the visit to {piece.mode}, no edge is enabled from "
+                    "every state")
+    return None
+
+
+def _enabled_everywhere(edge: LinearEdge, target: PathMode, region: Zonotope) -> bool:
+    """The edge's guard holds on the whole region, and the target's invariant (strict
+    rows strictly) on its image by the reset."""
+    for h, b in edge.guard:
+        if supports(h[None, :], [region])[0, 0] > b + 1e-9 * max(1.0, abs(b)):
+            return False
+    image = region.linear_map(edge.M)
+    image = Zonotope(image.c + edge.c, image.G)
+    if not target.H.size:
+        return True
+    tops = supports(target.H, [image])[0]
+    slack = 1e-9 * np.maximum(1.0, np.abs(target.b))
+    return bool(np.all(np.where(target.strict, tops < target.b - slack, tops <= target.b + slack)))
+
+
+ANALYSES = {PropertyKind.ALWAYS: check_always, PropertyKind.NEVER: check_never,
+            PropertyKind.EVENTUALLY: check_eventually}

@@ -1,8 +1,7 @@
 """Run the analyses on every property of every spec file under some paths.
 
 Each property kind is dispatched to the analysis registered for it in
-:data:`ANALYSES`. A kind with no analysis yet gets ``unknown`` with the reason
-"not supported yet", never ``proved``.
+:data:`ANALYSES` (every kind has one).
 """
 
 from __future__ import annotations
@@ -23,13 +22,9 @@ from hhv.model.system import Model
 #: An analysis takes the loaded model and one of its properties and returns a result.
 Analysis = Callable[[Model, Property], Result]
 
-#: The analysis for each property kind. Kinds missing here are reported as unknown.
+#: The analysis for each property kind.
 ANALYSES: dict[PropertyKind, Analysis] = {**DISCRETE_ANALYSES, **CERTIFICATE_ANALYSES,
                                           **REACHABILITY_ANALYSES}
-
-_WHAT_IS_NEEDED = {
-    PropertyKind.EVENTUALLY: "bounded reachability needs reachability analysis",
-}
 
 
 def collect_spec_files(paths: list[str]) -> list[Path]:
@@ -65,17 +60,7 @@ def check_file(path: Path, import_root: Path | None = None) -> list[Result]:
         return [Result(str(path), None, None, Verdict.ERROR, "elaboration",
                        time.perf_counter() - start, message,
                        diagnostics=tuple(error.diagnostics))]
-    results = []
-    for prop in model.own_properties():
-        analysis = ANALYSES.get(prop.kind)
-        if analysis is None:
-            results.append(Result(
-                str(path), prop.system, prop.name, Verdict.UNKNOWN, "none", 0.0,
-                f"not supported yet: {_WHAT_IS_NEEDED[prop.kind]}, which this version of hhv "
-                "does not have"))
-        else:
-            results.append(analysis(model, prop))
-    return results
+    return [ANALYSES[prop.kind](model, prop) for prop in model.own_properties()]
 
 
 def check_paths(paths: list[str], import_root: Path | None = None) -> Report:

@@ -1,6 +1,6 @@
 """Properties of a system.
 
-Over states and time: safety (``always`` / ``never``) and bounded reachability
+Over states and time: safety (``always`` / ``never``) and bounded liveness
 (``eventually ... within``). Over the product's modes, checked on the untimed
 product graph: a CTL subset (``ctl``), ``deadlock_free`` and ``entering ...
 requires``.

@@ -95,6 +95,8 @@ class Piece:
     contact: int | None = None   # the first set that the invariant had to cut
     origin: tuple | None = None  # (piece, edge, offset): the jump that started this visit,
     #                              taken ``offset`` s after that piece's start (its earliest)
+    end: Zonotope | None = None  # the time-point set where a clock row of the invariant
+    #                              ends the visit before the horizon (None: no such end)
 
     def window(self, k: int) -> tuple[float, float]:
         return self.start_low + k * self.delta, self.start_high + (k + 1) * self.delta
@@ -249,6 +251,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         if t_on > _TIME_TOL * max(1.0, horizon):
             return None, [], ""       # the invariant does not hold at the start
         duration = min(duration, t_off)
+    ended = duration < horizon - low - _TIME_TOL * max(1.0, horizon)   # by a clock
     n = mode.A.shape[0]
     invariant = _rows(mode.invariant, n)
     start = _cut(start, _rows([(a, b) for a, b, _ in others], n))
@@ -277,6 +280,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
             kept.append(cut)
         piece = Piece(mode.name, kept, step, low, high, jumps, contact)
         end = flowpipe.end if len(kept) == steps else None
+    if ended:
+        piece.end = end
     out, reason = [], ""
     for edge in edges:
         clocks, others = [], []

@@ -159,6 +159,5 @@ def test_formation_system_and_its_layers(formation):
 
 def test_properties_of_the_case_study_are_declared(mission):
     names = {p.name: p for p in mission.own_properties()}
-    assert {"attitude", "flapping", "mission_ends"} <= set(names)
-    assert names["mission_ends"].within == 210
+    assert {"attitude", "flapping", "tasks_reachable"} <= set(names)
     assert names["attitude"].horizon == 210 and names["attitude"].step == 0.05

@@ -1,0 +1,128 @@
+"""`eventually P within T` (UPPAAL's A<> with a time bound): proved only where P holds at
+the start, violated by a simulated run that avoids P up to T or is time-locked before,
+and unknown otherwise: never a false `proved`."""
+
+import textwrap
+
+import pytest
+
+from hhv.check.runner import check_file
+from hhv.check.verdict import Verdict
+
+# x is a clock. From a, the edge to b needs x >= 1 (taken at an invariant's bound only by
+# the search); `stuck` has an invariant and no edge out; `wait` has neither.
+SPEC = """\
+automaton A {
+  state x;
+  input event e : {go, hold};
+  mode a { flow { der(x) = 1; } inv { x <= 1; } }
+  mode b { flow { der(x) = 0; } }
+  mode stuck { flow { der(x) = 1; } inv { x <= 2; } }
+  mode wait { flow { der(x) = 1; } }
+  initial %(initial)s { x in point(0); }
+  edge a -> b when x >= 1;
+  edge a -> stuck on hold;
+  edge wait -> b on go;
+}
+automaton Z { mode m { } initial m { } }
+system S = A || Z;
+"""
+
+
+def check(tmp_path, prop: str, initial: str = "a"):
+    path = tmp_path / "s.hhv"
+    path.write_text(SPEC % {"initial": initial} + textwrap.dedent(prop))
+    (result,) = check_file(path)
+    return result
+
+
+def test_a_goal_that_holds_at_the_start_is_proved(tmp_path):
+    result = check(tmp_path, "property p on S: eventually A in {a, b} within 1;\n")
+    assert result.verdict is Verdict.PROVED and "every initial mode" in result.message
+
+
+def test_a_run_that_waits_is_a_counterexample(tmp_path):
+    """In `wait` nothing forces the event go: the run that never gets it stays there."""
+    result = check(tmp_path, "property p on S: eventually A in b within 3;\n", "wait")
+    assert result.verdict is Verdict.VIOLATED
+    witness = result.witness
+    assert witness["ends"] == "horizon" and witness["time_s"] == 3.0
+    assert [s["mode"] for s in witness["run"]] == ["(wait, m)"]
+
+
+def test_a_time_lock_is_a_counterexample(tmp_path):
+    """From `stuck` (x <= 2, no edge out) every run is time-locked at x = 2, 2 s in."""
+    result = check(tmp_path, "property p on S: eventually A in b within 5;\n", "stuck")
+    assert result.verdict is Verdict.VIOLATED and "time-locked" in result.message
+    assert result.witness["ends"] == "time-lock"
+    assert result.witness["time_s"] == pytest.approx(2.0, abs=1e-9)
+
+
+def test_the_search_takes_an_edge_that_avoids_the_goal(tmp_path):
+    """From a, the invariant x <= 1 ends the mode at t = 1; there the run may jump to b
+    (x >= 1) or, on the event hold, to `stuck`, which avoids b and is time-locked at
+    x = 2: the counterexample goes a, stuck."""
+    result = check(tmp_path, "property p on S: eventually A in b within 5;\n")
+    assert result.verdict is Verdict.VIOLATED and result.witness["ends"] == "time-lock"
+    run = [(s["mode"], s["from_s"]) for s in result.witness["run"]]
+    assert run == [("(a, m)", 0.0), ("(stuck, m)", pytest.approx(1.0, abs=1e-9))]
+
+
+def test_a_goal_every_run_reaches_but_no_clock_forces_is_unknown(tmp_path):
+    """y falls at 1/s from [1, 2] while y >= 0; y <= 0 leads to b. Every run gets there by
+    t = 2, but the bound y >= 0 is met at different times by different runs (not a clock
+    row), which is where the proof's rule stops: unknown, not proved, and no
+    counterexample (the simulated run enters b at t = 1.5)."""
+    path = tmp_path / "fall.hhv"
+    path.write_text(textwrap.dedent("""\
+        automaton F {
+          state y;
+          mode fall { flow { der(y) = -1; } inv { y >= 0; } }
+          mode b { flow { der(y) = 0; } }
+          initial fall { y in box(1, 2); }
+          edge fall -> b when y <= 0;
+        }
+        automaton Z { mode m { } initial m { } }
+        system S = F || Z;
+        property p on S: eventually F in b within 3;
+        """))
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN
+    assert "do not prove it" in result.message and "no clock row" in result.message
+
+
+def test_the_mission_need_not_end(repo_root):
+    """docs/examples/mission_findings.hhv: the mission may never start."""
+    path = repo_root / "docs" / "examples" / "mission_findings.hhv"
+    found = {r.property: r for r in check_file(path, import_root=repo_root)}
+    result = found["mission_ends"]
+    assert result.verdict is Verdict.VIOLATED
+    assert [s["mode"] for s in result.witness["run"]] == ["(Start_s, Start_p, start)"]
+    assert result.witness["time_s"] == 210.0
+
+
+def test_every_kind_of_property_has_an_analysis():
+    from hhv.check.runner import ANALYSES
+    from hhv.model.property import PropertyKind
+
+    assert set(ANALYSES) == set(PropertyKind)
+
+
+def test_a_clock_that_forces_the_goal_proves_it(tmp_path):
+    """From a, x <= 1 ends the visit at t = 1, where a -> b (x >= 1) is enabled from every
+    state and a -> stuck (on hold) too: the goal {b, stuck} is entered by t = 1 on every
+    run. Within 0.5 s it is not: some run is still in a."""
+    result = check(tmp_path, "property p on S: eventually A in {b, stuck} within 2;\n")
+    assert result.verdict is Verdict.PROVED and "every run enters it" in result.message
+    result = check(tmp_path, "property p on S: eventually A in {b, stuck} within 0.5;\n")
+    assert result.verdict is Verdict.VIOLATED and result.witness["ends"] == "horizon"
+
+
+def test_a_strict_clock_bound_is_not_an_exit(tmp_path):
+    """With x < 1 (strict) in a, the guard x >= 1 is never enabled while a run is in a:
+    every run is blocked short of x = 1. That must not be proved."""
+    path = tmp_path / "s.hhv"
+    path.write_text(SPEC.replace("inv { x <= 1; }", "inv { x < 1; }") % {"initial": "a"}
+                    + "property p on S: eventually A in {b, stuck} within 2;\n")
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.PROVED
