@@ -272,10 +272,11 @@ def _edges_along(kripke: _Kripke, path: list[ModeTuple]) -> list[ProductEdge]:
 
 
 def _replay(system: System, product: Product, kripke: _Kripke,
-            path: list[ModeTuple]) -> dict | None:
-    """The zero-time run that takes ``path``, as a witness, or None if none is found."""
+            path: list[ModeTuple], along: list[ProductEdge] | None = None) -> dict | None:
+    """The zero-time run that takes ``path`` (by the edges ``along`` it, else by
+    :func:`_edges_along`), as a witness, or None if none is found."""
     raw_initial, chain = product.initial_chains[path[0]]
-    edges = list(chain) + _edges_along(kripke, path)
+    edges = list(chain) + (along if along is not None else _edges_along(kripke, path))
     decision = zero_time_run(system, raw_initial, edges)
     if decision.status is not Emptiness.NONEMPTY:
         return None
@@ -305,6 +306,10 @@ def _enabled_at_start(system: System, product: Product, kripke: _Kripke, mode: M
     if chain or not is_frozen(system, mode):
         return False
     return any(enabled_throughout_init(system, raw_initial, [e]) for e in edges)
+
+
+_SIMULATED = ("simulated from the centre of the initial set with every disturbance at the "
+              "centre of its bound, each edge taken as soon as its guard holds")
 
 
 def _reached(run: dict) -> str:
@@ -391,9 +396,7 @@ def check_ctl(model: Model, prop: Property) -> Result:
         witness = runs[0] if len(runs) == 1 else {"kind": "runs", "runs": runs}
         timed = next(r for r in runs if r["kind"] == "simulated run")
         return _result(model, prop, verdict, start, f"{note}; the {what} "
-                       f"{_labels(paths[0])} is a run: simulated from the centre of the "
-                       "initial set with every disturbance at the centre of its bound, each "
-                       f"edge taken as soon as its guard holds{_reached(timed)}",
+                       f"{_labels(paths[0])} is a run: {_SIMULATED}{_reached(timed)}",
                        witness, method=f"{method}, simulated run")
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible {what} "
                    f"{_labels(paths[0])}: only timing can tell whether it is a run "
@@ -432,6 +435,13 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
             return _result(model, prop, Verdict.VIOLATED, start, f"{note}; deadlock in "
                            f"{_labels(path[-1:])}, reached at time 0 by {_labels(path)}",
                            replay, method=method)
+    for path in sorted(paths, key=len):
+        run = timed_run(model, prop, path, _edges_along(kripke, path))
+        if run is not None:
+            return _result(model, prop, Verdict.VIOLATED, start, f"{note}; deadlock in "
+                           f"{_labels(path[-1:])}, reached by {_labels(path)}: "
+                           f"{_SIMULATED}{_reached(run)}", run,
+                           method=f"{method}, simulated run")
     path = min(paths, key=len)
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible deadlock in "
                    f"{_labels(path[-1:])} after {_labels(path)}: only timing can tell whether "
@@ -462,12 +472,18 @@ def check_entering(model: Model, prop: Property) -> Result:
                                  for i in product.initial) if p), None)
         if path is None:
             continue
-        full = path + [edge.target]
-        replay = _replay(system, product, kripke, full)
+        full, along = path + [edge.target], _edges_along(kripke, path) + [edge]
+        replay = _replay(system, product, kripke, full, along)
         if replay is not None:
             return _result(model, prop, Verdict.VIOLATED, start, f"{note}; entered without "
                            f"{', '.join(sorted(required))} at time 0 by {_labels(full)}",
                            replay, method=method)
+        run = timed_run(model, prop, full, along)
+        if run is not None:
+            return _result(model, prop, Verdict.VIOLATED, start, f"{note}; entered without "
+                           f"{', '.join(sorted(required))} by {_labels(full)}: "
+                           f"{_SIMULATED}{_reached(run)}", run,
+                           method=f"{method}, simulated run")
     edge = bad[0]
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the edge "
                    f"{_labels([edge.source, edge.target])} enters it without "

@@ -660,7 +660,10 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{excess:.4g}{_place(entry)}. Every argument of a sine or cosine "
                        "ranges over its value at zero states there, so the enclosure's sets "
                        "would contain every run of the small-angle model; its rounds were "
-                       "not run. No simulated witness of a violation was found",
+                       "not run. No simulated witness of a violation was found. The sets "
+                       "over-approximate; smaller disturbance bounds or initial sets shrink "
+                       "them. The certificate gives the small-angle bound of each "
+                       "constraint, with its mode and time",
                        certificate=small_angle)
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
@@ -1126,13 +1129,13 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, goal: 
             return (f"no clock row of its invariant ends the visit to {piece.mode} that "
                     f"starts at t = {piece.start_low:.4g} s, before t = {T:g} s")
         mode = by_name[piece.mode]
-        target = mode_of(mode)
+        rows = mode_of(mode)                      # every row of the mode's invariant
         A, U, enclosure = linear.flow(mode)
         moved = np.zeros(linear.n, dtype=bool)    # rows with sines and cosines in them
         for offset, polynomial in (enclosure.polynomials.items() if enclosure else ()):
             moved[offset:offset + polynomial.shape[0]] = True
-        tops = supports(target.H, piece.sets).max(axis=0)
-        for h, b, strict, top in zip(target.H, target.b, target.strict, tops):
+        tops = supports(rows.H, piece.sets).max(axis=0)
+        for h, b, strict, top in zip(rows.H, rows.b, rows.strict, tops):
             # a closed clock row: its value moves at a fixed rate, the same for every
             # state of the visit (one value on the time-point set where the visit ends)
             clock = not strict and not np.any(h @ A) and not np.any(h @ U.G) \

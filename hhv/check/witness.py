@@ -498,7 +498,7 @@ class PathMode:
 
 
 def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.ndarray,
-                  limit_s: float) -> dict | None:
+                  limit_s: float) -> list | None:
     """A run through ``modes`` from x0, or None when there is none of this kind.
 
     ``jumps[j]`` is the edge (a LinearEdge: closed guard rows, x := M x + c) from mode j
@@ -543,6 +543,13 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
             entries.append((mode.name, t))
         x = jumps[j].M @ x + jumps[j].c
     return None
+
+
+def _leaves(mode: PathMode, h: np.ndarray, x: np.ndarray) -> bool:
+    """The flow at x points out of the row h.x <= b, clearly (not a graze, which a
+    run could survive): h.f(x) > 1e-6 |h| |f(x)|."""
+    f = mode.A @ x + mode.u + (0.0 if mode.enclosure is None else mode.enclosure.value(x))
+    return float(h @ f) > 1e-6 * float(np.linalg.norm(h) * np.linalg.norm(f))
 
 
 def _guard_holds(edge, x: np.ndarray) -> bool:
@@ -626,7 +633,7 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, avoid, until_s: float
         if outside:
             mode, x = outside[0]
             entries.append((mode.name, t))
-        elif enabled or not exact:
+        elif enabled or not exact or not _leaves(mode, mode.H[hit], x):
             return None
         else:
             return {"entries": entries, "end_s": t, "ends": "time-lock"}

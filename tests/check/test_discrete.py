@@ -40,8 +40,9 @@ system S = M || N {
 """
 
 
-def results(tmp_path, properties: str, a_inv: str = ""):
+def results(tmp_path, properties: str, a_inv: str = "", edges: str = ""):
     text = SYSTEM.replace("edge_b_placeholder", "") % {"a_inv": a_inv}
+    text = text.replace("  edge a -> b on go;\n", "  edge a -> b on go;\n" + edges)
     # M sends its mode to N
     text = text.replace("  input event e : {go, jump, stuck};",
                         "  input event e : {go, jump, stuck};\n  output event v_M = mode;")
@@ -169,6 +170,24 @@ def test_deadlock_found_with_a_replayable_witness(tmp_path):
     assert found["dl"].witness["steps"][-1]["to"]["M"] in ("d",)
     # without d and c, every mode has an event edge (b -> a on go, a -> b on go)
     assert found["dl_except"].verdict is Verdict.PROVED
+
+
+def test_a_deadlock_that_needs_time_is_reached_by_a_simulated_run(tmp_path):
+    """Only c (x >= 5) is a dead end outside the exception: no zero-time run reaches it,
+    the clock does, at t = 5."""
+    found = results(tmp_path, "property dl on S: deadlock_free except M in d;\n")["dl"]
+    assert found.verdict is Verdict.VIOLATED and "simulated" in found.method
+    last = found.witness["run"][-1]
+    assert last["mode"] == "(c, n2)" and last["from_s"] == pytest.approx(5.0)
+
+
+def test_entering_by_the_edge_that_lacks_the_event(tmp_path):
+    """a -> b on go (the required event) and a -> b on jump once x >= 5: the violation
+    is the second edge, at t = 5, not the first one at time 0, which carries go."""
+    found = results(tmp_path, "property b_on_go on S: entering M in b requires go;\n",
+                    edges="  edge a -> b on jump when x >= 5;\n")["b_on_go"]
+    assert found.verdict is Verdict.VIOLATED and "simulated" in found.method
+    assert found.witness["run"][-1]["from_s"] == pytest.approx(5.0)
 
 
 def test_entering_requires(tmp_path):
