@@ -276,7 +276,8 @@ def _widened(assumed: dict | None, found: dict) -> dict:
     return merged
 
 
-def _inside(found: dict, assumed: dict) -> bool:
+def _ranges_inside(found: dict, assumed: dict) -> bool:
+    """Every range found lies strictly inside the one assumed for it."""
     return all(assumed[k][0] < low and high < assumed[k][1] for k, (low, high) in found.items())
 
 
@@ -307,7 +308,7 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
         found = _all_ranges(flowpipe, modes)
         if any(r is None for r in found.values()):
             return None, round_ + 1, "a range is unbounded"
-        if round_ and all(name in assumed and _inside(r, assumed[name])
+        if round_ and all(name in assumed and _ranges_inside(r, assumed[name])
                           for name, r in found.items()):
             return flowpipe, round_ + 1, ""
         if round_:
@@ -826,9 +827,12 @@ def _disjuncts(predicate) -> list:
     return [predicate]
 
 
-def _regions(prop: Property, linear: "_Linearised", by_name: dict) -> list[_Region] | None:
-    """The regions of ``never P``: each disjunct of P is a conjunction of linear
-    constraints and mode formulas; None when P has another shape."""
+def _regions(prop: Property, linear: "_Linearised", by_name: dict,
+             whole_modes: bool = False) -> list[_Region] | None:
+    """The regions of ``never P`` (or, with ``whole_modes``, of ``eventually P``, where a
+    disjunct may be a mode formula alone: a region with no rows): each disjunct of P is
+    a conjunction of linear constraints and mode formulas; None when P has another
+    shape. ``by_name`` maps a product mode's name to an object with its ``parts``."""
     regions = []
     for disjunct in _disjuncts(prop.predicate):
         modal, rows, texts = [], [], []
@@ -841,15 +845,16 @@ def _regions(prop: Property, linear: "_Linearised", by_name: dict) -> list[_Regi
                     texts.append(part.text)
             else:
                 return None
-        if not rows:
+        if not rows and not (whole_modes and modal):
             return None        # a condition on modes only: the product's graph decides it
         modes = None
         if modal:
             modes = frozenset(name for name, m in by_name.items()
                               if all(_holds(p, m.parts, linear.context.index) for p in modal))
         text = " and ".join([_condition_text(p) for p in modal] + list(dict.fromkeys(texts)))
-        regions.append(_Region(text, np.array([a for a, _b in rows]),
-                               np.array([b for _a, b in rows]), tuple(texts), modes))
+        regions.append(_Region(text, np.array([a for a, _b in rows]).reshape(-1, linear.n),
+                               np.array([b for _a, b in rows], dtype=float), tuple(texts),
+                               modes))
     return regions
 
 
@@ -1008,29 +1013,41 @@ def check_never(model: Model, prop: Property) -> Result:
 def check_eventually(model: Model, prop: Property) -> Result:
     """``eventually P within T``: every run reaches P by T s (UPPAAL's A<> P with a
     time bound; a run that no edge or flow can extend, a time-lock, ends without P).
-    P is a formula over the product's modes. Proved when P holds in every initial
-    mode, or from the reachable sets (:func:`_liveness`); violated by a simulated run
-    that avoids P up to T or is time-locked before
+    P is one region or several joined by ``or``, each a conjunction of linear
+    constraints on states and mode formulas (a mode formula alone: the whole mode).
+    Proved when P holds on all of Init, or from the reachable sets (:func:`_liveness`);
+    violated by a simulated run that avoids P up to T or is time-locked before
     (:func:`hhv.check.witness.avoiding_run`); otherwise unknown (docs/reachability.md
     4.4)."""
     start = time.perf_counter()
     T = prop.within
-    if not all(isinstance(a, ModePredicate) for a in _atoms(prop.predicate)):
-        return _result(model, prop, Verdict.UNKNOWN, start, "this analysis handles a "
-                       "predicate over the modes (Comp in mode, and, or, not); a region of "
-                       "the states to reach has none yet", method=LIVENESS)
     try:
         linear = _Linearised(model, prop)
+        product = analysed_product(linear.system)
+        regions = _regions(prop, linear, {_mode_name(m): _Parts(m) for m in product.modes},
+                           whole_modes=True)
     except _Unsupported as reason:
         return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}",
                        method=LIVENESS)
-    product = analysed_product(linear.system)
-    index = linear.context.index
-    goal = {_mode_name(m) for m in product.modes if _holds(prop.predicate, m, index)}
-    outside = [m for m in product.initial if _mode_name(m) not in goal]
+    if regions is None:
+        return _result(model, prop, Verdict.UNKNOWN, start, "this analysis handles a goal "
+                       "that is one region or several joined by or, each a conjunction of "
+                       "linear constraints on states and mode formulas", method=LIVENESS)
+
+    def goal(name: str) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The rows (H, b) of each region of P in the mode (no rows: all of it)."""
+        return [(r.H, r.b) for r in regions if r.modes is None or name in r.modes]
+
+    def starts_inside(m) -> bool:
+        chain, jumps = product.initial_chains[m]
+        start_set = _initial_set(linear, chain)
+        return not jumps and any(_strictly_inside(H, b, start_set)
+                                 for H, b in goal(_mode_name(m)))
+
+    outside = [m for m in product.initial if not starts_inside(m)]
     if not outside:
-        return _result(model, prop, Verdict.PROVED, start, "it holds in every initial mode, "
-                       "at time 0", method=LIVENESS)
+        return _result(model, prop, Verdict.PROVED, start, "it holds at time 0 in every "
+                       "initial mode, on the whole initial set", method=LIVENESS)
     cache: dict = {}
 
     def mode_of(mode) -> PathMode:
@@ -1080,7 +1097,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
                        "of its bound, an edge taken only where an invariant ends a mode",
                        witness=witness, method=LIVENESS)
     try:
-        why = _liveness(model, prop, linear, product, goal, mode_of)
+        why = _liveness(model, prop, linear, product, regions, mode_of)
     except _Unsupported as reason:
         why = f"not supported here: {reason}"
     if why is None:
@@ -1095,10 +1112,13 @@ def check_eventually(model: Model, prop: Property) -> Result:
                    f"the reachable sets do not prove it: {why}", method=LIVENESS)
 
 
-def _liveness(model: Model, prop: Property, linear: _Linearised, product, goal: set,
+def _liveness(model: Model, prop: Property, linear: _Linearised, product, regions: list,
               mode_of) -> str | None:
     """None when the reachable sets up to T = ``prop.within`` show that every run enters
-    the ``goal`` modes by T, else why not. Every visit outside the goal must
+    one of the ``regions`` by T, else why not. A visit reaches the goal at its first set
+    that lies wholly inside a region of its mode; its sets before that must keep every
+    row of its invariant strictly inside (below), and the window of that set must end by
+    T. Every visit that does not reach it must
     * be over by T: the window of its last set ends by T;
     * be ended by a clock row of its invariant (a row whose value moves at a fixed rate,
       the same for every state of the visit; :class:`hhv.reach.hybrid.Piece` ``end``)
@@ -1120,35 +1140,78 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, goal: 
         return flowpipe.reason
     by_name = {_mode_name(m): m for m in product.modes}
     for piece in flowpipe.pieces:
-        if piece.mode in goal or not piece.sets:
+        if not piece.sets:
             continue
-        last = piece.window(len(piece.sets) - 1)[1]
+        inside = [k for k, region in enumerate(piece.sets)
+                  if any(_strictly_inside(r.H, r.b, region) for r in regions
+                         if r.modes is None or piece.mode in r.modes)]
+        reached = inside[0] if inside else None
+        sets = piece.sets if reached is None else piece.sets[:reached]
+        # a run that enters the visit last is in the goal from reached * delta after that
+        last = (piece.window(len(piece.sets) - 1)[1] if reached is None
+                else piece.start_high + reached * piece.delta)
         if last > T * (1 + 1e-9):
-            return f"runs may be in {piece.mode} until t = {last:.4g} s"
+            return (f"runs may be in {piece.mode} until t = {last:.4g} s"
+                    + (" before its sets lie in the goal" if reached is not None else ""))
+        if reached is not None:
+            bad = _time_lock_row(linear, by_name[piece.mode], mode_of, sets, None)
+            if bad:
+                return bad
+            continue
         if piece.end is None:
             return (f"no clock row of its invariant ends the visit to {piece.mode} that "
                     f"starts at t = {piece.start_low:.4g} s, before t = {T:g} s")
         mode = by_name[piece.mode]
-        rows = mode_of(mode)                      # every row of the mode's invariant
-        A, U, enclosure = linear.flow(mode)
-        moved = np.zeros(linear.n, dtype=bool)    # rows with sines and cosines in them
-        for offset, polynomial in (enclosure.polynomials.items() if enclosure else ()):
-            moved[offset:offset + polynomial.shape[0]] = True
-        tops = supports(rows.H, piece.sets).max(axis=0)
-        for h, b, strict, top in zip(rows.H, rows.b, rows.strict, tops):
-            # a closed clock row: its value moves at a fixed rate, the same for every
-            # state of the visit (one value on the time-point set where the visit ends)
-            clock = not strict and not np.any(h @ A) and not np.any(h @ U.G) \
-                and not np.any(h[moved]) and not np.any(h @ piece.end.G)
-            if not clock and top >= b - 1e-9 * max(1.0, abs(b)):
-                return (f"a set of {piece.mode} reaches the bound of an invariant row there "
-                        "(a run may be time-locked)")
+        bad = _time_lock_row(linear, mode, mode_of, piece.sets, piece.end)
+        if bad:
+            return bad
         if not any(_enabled_everywhere(linear.edge(e, exact=True), mode_of(e.target),
                                        piece.end)
                    for e in product.edges if e.source == mode):
             return (f"where a clock ends the visit to {piece.mode}, no edge is enabled from "
                     "every state")
     return None
+
+
+def _time_lock_row(linear: _Linearised, mode, mode_of, sets: list[Zonotope],
+                   end: Zonotope | None) -> str | None:
+    """Why a run may be time-locked in ``sets`` of a visit to the product mode: a set
+    reaches the bound of a row of its invariant (all rows, the `always` requirements
+    included). With ``end``, the time-point set where a clock ends the visit, the closed
+    clock rows are exempt (their value moves at a fixed rate, the same for every state
+    of the visit, one value on ``end``): they are met only there."""
+    if not sets:
+        return None
+    rows = mode_of(mode)
+    A, U, enclosure = linear.flow(mode)
+    moved = np.zeros(linear.n, dtype=bool)    # rows with sines and cosines in them
+    for offset, polynomial in (enclosure.polynomials.items() if enclosure else ()):
+        moved[offset:offset + polynomial.shape[0]] = True
+    tops = supports(rows.H, sets).max(axis=0)
+    for h, b, strict, top in zip(rows.H, rows.b, rows.strict, tops):
+        clock = end is not None and not strict and not np.any(h @ A) \
+            and not np.any(h @ U.G) and not np.any(h[moved]) and not np.any(h @ end.G)
+        if not clock and top >= b - 1e-9 * max(1.0, abs(b)):
+            return (f"a set of {_mode_name(mode)} reaches the bound of an invariant row "
+                    "there (a run may be time-locked)")
+    return None
+
+
+@dataclass(frozen=True)
+class _Parts:
+    """A product mode's component modes, for :func:`_regions`."""
+
+    parts: tuple
+
+
+def _strictly_inside(H: np.ndarray, b: np.ndarray, region) -> bool:
+    """Every row of H x <= b holds strictly on the whole region (no rows: always): a goal
+    region is the closure of its constraints, and strictly inside it every strict
+    constraint holds too."""
+    if not H.shape[0]:
+        return True
+    tops = supports(H, [to_zonotope(region) or region])[0]
+    return bool(np.all(tops < b - 1e-9 * np.maximum(1.0, np.abs(b))))
 
 
 def _enabled_everywhere(edge: LinearEdge, target: PathMode, region: Zonotope) -> bool:

@@ -545,6 +545,11 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
     return None
 
 
+def _in_goal(regions, x: np.ndarray) -> bool:
+    """x lies in one of the regions (rows H, b; no rows: everywhere)."""
+    return any(np.all(H @ x <= b + 1e-9 * np.maximum(1.0, np.abs(b))) for H, b in regions)
+
+
 def _leaves(mode: PathMode, h: np.ndarray, x: np.ndarray) -> bool:
     """The flow at x points out of the row h.x <= b, clearly (not a graze, which a
     run could survive): h.f(x) > 1e-6 |h| |f(x)|."""
@@ -594,31 +599,40 @@ def _flow_events(mode: PathMode, t0: float, t1: float, x: np.ndarray, events):
     return sol
 
 
-def avoiding_run(mode: PathMode, x0: np.ndarray, edges, avoid, until_s: float
+def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
                  ) -> dict | None:
-    """A run that stays out of the modes ``avoid`` up to ``until_s`` s, or is time-locked
-    before it, taking an edge only where an invariant row reaches its bound; or None.
+    """A run that stays out of the goal up to ``until_s`` s, or is time-locked before
+    it, taking an edge only where an invariant row reaches its bound; or None.
 
-    ``edges(name)`` gives (exact, [(edge, target PathMode)]) for a mode: the edges out of
-    it (LinearEdge) with their targets, and whether every edge out of it could be read
-    exactly (only then may a time-lock be claimed: an edge left out might be enabled).
-    At a bound, an edge whose guard holds and whose target's invariant holds after the
-    reset is taken, to a mode outside ``avoid`` if there is one; if every such edge
-    enters ``avoid``, this run reaches it, and None is returned. Returns {"entries":
-    [(mode, time)], "end_s", "ends": "horizon" | "time-lock"}."""
+    ``goal(name)`` gives the regions of the goal in a mode, each as rows (H, b) (no
+    rows: the whole mode); entering one (all its rows at once, an event of the
+    integration) ends the search. ``edges(name)`` gives (exact, [(edge, target
+    PathMode)]) for a mode: the edges out of it (LinearEdge) with their targets, and
+    whether every edge out of it could be read exactly (only then may a time-lock be
+    claimed: an edge left out might be enabled). At a bound, an edge whose guard holds
+    and whose target's invariant holds after the reset is taken, to a state outside the
+    goal if there is one; if every such edge enters it, this run reaches it, and None is
+    returned. Returns {"entries": [(mode, time)], "end_s", "ends": "horizon" |
+    "time-lock"}."""
     x, t = np.asarray(x0, dtype=float), 0.0
     entries = [(mode.name, 0.0)]
     for _event in range(PATH_EVENTS):
         slack = mode.b - mode.H @ x
         if np.any(slack < -1e-9 * np.maximum(1.0, np.abs(mode.b))):
             return None                   # the invariant does not hold here
+        regions = goal(mode.name)
+        if _in_goal(regions, x):
+            return None                   # this run reaches the goal
         events = [_crossing(h, c) for h, c in zip(mode.H, mode.b)]
+        events += [_below(list(zip(H, b))) for H, b in regions]
         sol = _flow_events(mode, t, until_s, x, events)
         if sol is None:
             return None
         if sol.status == 0:
             return {"entries": entries, "end_s": until_s, "ends": "horizon"}
         hit = next(i for i, times in enumerate(sol.t_events) if times.size)
+        if hit >= len(mode.b):
+            return None                   # it enters a region of the goal
         if mode.strict[hit] or float(sol.t_events[hit][0]) <= t:
             return None        # the run ends short of a strict row, or makes no progress
         t, x = float(sol.t_events[hit][0]), sol.y_events[hit][0]
@@ -629,7 +643,8 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, avoid, until_s: float
             if _guard_holds(edge, x) and np.all(
                     target.H @ after <= target.b + 1e-9 * np.maximum(1.0, np.abs(target.b))):
                 enabled.append((target, after))
-        outside = [(target, after) for target, after in enabled if target.name not in avoid]
+        outside = [(target, after) for target, after in enabled
+                   if not _in_goal(goal(target.name), after)]
         if outside:
             mode, x = outside[0]
             entries.append((mode.name, t))

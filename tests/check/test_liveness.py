@@ -4,6 +4,7 @@ and unknown otherwise: never a false `proved`."""
 
 import textwrap
 
+import numpy as np
 import pytest
 
 from hhv.check.runner import check_file
@@ -126,3 +127,63 @@ def test_a_strict_clock_bound_is_not_an_exit(tmp_path):
                     + "property p on S: eventually A in {b, stuck} within 2;\n")
     (result,) = check_file(path)
     assert result.verdict is not Verdict.PROVED
+
+
+CLIMB = """\
+automaton C {
+  state x;
+  mode up { flow { der(x) = 1; } %(inv)s }
+  initial up { x in box(0, 0.5); }
+}
+automaton Z { mode m { } initial m { } }
+system S = C || Z;
+"""
+
+
+def test_a_region_every_run_enters(tmp_path):
+    """x climbs at 1/s from [0, 0.5]: every run has x >= 2 by t = 2 (the sets lie in the
+    region from then on): proved within 3 s. Within 1.5 s it is not: the run from the
+    centre, 0.25, gets there at 1.75 s."""
+    path = tmp_path / "c.hhv"
+    path.write_text(CLIMB % {"inv": ""} + "property p on S: eventually C.x >= 2 within 3;\n"
+                    "property q on S: eventually C.x >= 2 within 1.5;\n")
+    found = {r.property: r for r in check_file(path)}
+    assert found["p"].verdict is Verdict.PROVED
+    assert found["q"].verdict is Verdict.VIOLATED
+    assert found["q"].witness["ends"] == "horizon"
+
+
+def test_a_region_behind_a_time_lock(tmp_path):
+    """With x <= 1 and no edge, every run is time-locked at x = 1, short of x >= 2."""
+    path = tmp_path / "c.hhv"
+    path.write_text(CLIMB % {"inv": "inv { x <= 1; }"}
+                    + "property p on S: eventually C.x >= 2 within 3;\n")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED and result.witness["ends"] == "time-lock"
+    assert result.witness["time_s"] == pytest.approx(0.75, abs=1e-9)
+
+
+def test_eventually_is_never_proved_when_a_simulation_stays_out(tmp_path, planar):
+    """Random stable planar systems with a disturbance, started in a small box, and a
+    goal box around the origin: whenever a simulated run (random initial state, random
+    piecewise-constant disturbance) stays out of the goal up to T, `eventually` is not
+    proved. Both outcomes must occur among the draws."""
+    rng = np.random.default_rng(5)
+    proved = stayed_out = 0
+    for trial in range(30):
+        system = planar(rng, 0.3, lambda rng: rng.uniform(1, 2, size=2)
+                        * rng.choice([-1, 1], size=2), 0.05, 0.1)
+        r, T = rng.uniform(0.1, 0.5), rng.uniform(1.0, 6.0)
+        path = tmp_path / f"e{trial}.hhv"
+        path.write_text(system.spec() + f"""\
+property home on S: eventually P.x.p > {-r:.6f} and P.x.p < {r:.6f}
+    and P.x.q > {-r:.6f} and P.x.q < {r:.6f} within {T:.6f} [s]
+    with {{ step = 0.01 [s]; }};
+""")
+        (result,) = check_file(path)
+        entered = [bool(np.any(np.abs(y).max(axis=0) < r)) for y in system.runs(rng, T)]
+        if not all(entered):
+            stayed_out += 1
+            assert result.verdict is not Verdict.PROVED, (trial, result.message)
+        proved += result.verdict is Verdict.PROVED
+    assert proved >= 5 and stayed_out >= 5, (proved, stayed_out)

@@ -535,7 +535,19 @@ property over on Room: never Heater.x > 1.5 and Heater in on
     assert result.witness["value"] > 1.5        # x, past the switching level
 
 
-def test_never_is_never_proved_when_a_simulation_enters_the_region(tmp_path):
+def test_never_of_modes_alone_is_left_to_the_product(tmp_path):
+    """`never Heater in off` has no state region: the reachable sets do not decide it
+    (a CTL property on the product does), so the verdict is unknown, with the shape
+    that this analysis handles."""
+    path = tmp_path / "modes.hhv"
+    path.write_text(ROOM.split("property warm")[0] + """\
+property off on Room: never Heater in off with { horizon = 5 [s]; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN and "regions" in result.message
+
+
+def test_never_is_never_proved_when_a_simulation_enters_the_region(tmp_path, planar):
     """Random stable planar systems with a disturbance, and a box region near the
     nominal trajectory: whenever a simulated run (random initial state, random
     piecewise-constant disturbance) enters the region, `never` is not proved; when it
@@ -544,47 +556,21 @@ def test_never_is_never_proved_when_a_simulation_enters_the_region(tmp_path):
     rng = np.random.default_rng(11)
     proved = entered = 0
     for trial in range(30):
-        while True:
-            A = rng.normal(size=(2, 2))
-            if np.linalg.eigvals(A).real.max() < -0.2:
-                break
-        x0 = rng.uniform(-1, 1, size=2)
-        radius = 0.05
+        system = planar(rng, 0.2, lambda rng: rng.uniform(-1, 1, size=2), 0.05, 0.2)
         # a box centred on the nominal state at a random time, shifted by a random offset
         t_mid = rng.uniform(0.3, 2.5)
-        centre = _expm_apply(A, x0, t_mid) + rng.normal(scale=0.3, size=2)
+        centre = _expm_apply(system.A, system.x0, t_mid) + rng.normal(scale=0.3, size=2)
         half = rng.uniform(0.03, 0.1, size=2)
         low, high = centre - half, centre + half
-        spec = f"""\
-automaton P {{
-  state x (p, q);
-  input disturbance d in box(-0.2, 0.2);
-  mode m {{ flow {{ der(x) = [{A[0, 0]:.6f}, {A[0, 1]:.6f}; {A[1, 0]:.6f}, {A[1, 1]:.6f}] * x
-                          + [1; 0] * d; }} }}
-  initial m {{ x in box([{x0[0] - radius:.6f}; {x0[1] - radius:.6f}],
-                        [{x0[0] + radius:.6f}; {x0[1] + radius:.6f}]); }}
-}}
-automaton C {{ mode n {{ }} initial n {{ }} }}
-system S = P || C;
+        path = tmp_path / f"r{trial}.hhv"
+        path.write_text(system.spec() + f"""\
 property region on S: never P.x.p > {low[0]:.6f} and P.x.p < {high[0]:.6f}
     and P.x.q > {low[1]:.6f} and P.x.q < {high[1]:.6f}
     with {{ horizon = 3 [s]; step = 0.01 [s]; }};
-"""
-        path = tmp_path / f"r{trial}.hhv"
-        path.write_text(spec)
+""")
         (result,) = check_file(path)
-        closest = np.inf
-        for _run in range(20):
-            x = x0 + rng.uniform(-radius, radius, size=2)
-            for t0 in np.arange(0.0, 3.0, 0.25):
-                d = rng.uniform(-0.2, 0.2)
-                sol = solve_ivp(lambda _t, y, d=d, A=A: A @ y + np.array([d, 0.0]),
-                                (t0, t0 + 0.25), x, dense_output=True, rtol=1e-10,
-                                atol=1e-12)
-                y = sol.sol(np.linspace(t0, t0 + 0.25, 51))
-                outside = np.maximum(low[:, None] - y, y - high[:, None]).max(axis=0)
-                closest = min(closest, float(outside.min()))
-                x = sol.y[:, -1]
+        closest = min(float(np.maximum(low[:, None] - y, y - high[:, None]).max(axis=0).min())
+                      for y in system.runs(rng, 3.0))
         if closest < 0:               # a run went inside
             entered += 1
             assert result.verdict is not Verdict.PROVED, (trial, result.message)
