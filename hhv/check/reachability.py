@@ -298,16 +298,34 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
     """
     assumed: dict[str, dict] = {}
     growth = []
+    by_name = {m.name: m for m in modes}
+    halted: list[str] = []      # the mode whose ranges stopped the last round early
+
+    def too_wide(partial) -> str | None:
+        """Why a round can stop at once: its last visit's ranges are more than
+        MAX_GROWTH times wider than assumed, so the round would end the iteration
+        (a round that closes has every range inside its assumption)."""
+        mode = by_name[partial.pieces[-1].mode]
+        if mode.enclosure is None:
+            return None
+        found = _ranges(partial, mode)
+        if found is None or _growth(found, assumed.get(mode.name)) > MAX_GROWTH:
+            halted.append(mode.name)
+            return f"the ranges in {mode.name} grow past {MAX_GROWTH:g} times the assumed"
+        return None
+
     for round_ in range(ROUNDS):
         if round_:
             linear = [m.linear(assumed.get(m.name)) for m in modes]
             flowpipe = reach_hybrid(linear, edges, initial, horizon, step,
-                                    max_jumps=MAX_JUMPS)
+                                    max_jumps=MAX_JUMPS, stop=too_wide)
         else:
             flowpipe = probe
         found = _all_ranges(flowpipe, modes)
         if any(r is None for r in found.values()):
             return None, round_ + 1, "a range is unbounded"
+        if halted:
+            break                  # stopped early: its ranges grow faster than they settle
         if round_ and all(name in assumed and _ranges_inside(r, assumed[name])
                           for name, r in found.items()):
             return flowpipe, round_ + 1, ""
@@ -320,9 +338,10 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
     widest = max(((m, *m.enclosure.widest_argument(found[m.name])) for m in modes
                   if m.name in found), key=lambda t: t[2][1] - t[2][0])
     mode, label, (low, high) = widest
-    return None, round_ + 1, (f"the ranges it assumes keep growing; the widest argument of "
-                              f"a sine or cosine is {label} in [{low:.3g}, {high:.3g}] in "
-                              f"{mode.name}")
+    where = f" (in {halted[0]}, past {MAX_GROWTH:g} times the assumed)" if halted else ""
+    return None, round_ + 1, (f"the ranges it assumes keep growing{where}; the widest "
+                              f"argument of a sine or cosine is {label} in "
+                              f"[{low:.3g}, {high:.3g}] in {mode.name}")
 
 
 def _all_ranges(flowpipe, modes: list[_Mode]) -> dict:
@@ -602,8 +621,7 @@ def check_always(model: Model, prop: Property) -> Result:
             i = max(over, key=lambda i: probe_bounds[i] - rows[i].limit)
             piece, k = probe_where[i]
             skipped = (rows[i].text, probe_bounds[i] - rows[i].limit,
-                       {"mode": piece.mode, "time_in_mode_s": [k * piece.delta,
-                                                               (k + 1) * piece.delta]})
+                       {"mode": piece.mode, "time_in_mode_s": list(piece.span(k))})
     if skipped is None:
         flowpipe, rounds, why = analysis.enclosed()
     else:
@@ -623,7 +641,7 @@ def check_always(model: Model, prop: Property) -> Result:
         piece, k = at
         entry = {"constraint": row.text, "bound": float(bound), "limit": row.limit,
                  "margin": margin, "mode": piece.mode, "time_s": list(piece.window(k)),
-                 "time_in_mode_s": [k * piece.delta, (k + 1) * piece.delta]}
+                 "time_in_mode_s": list(piece.span(k))}
         report.append(entry)
         if worst is None or margin < worst[1]["margin"]:
             worst = (row.text, entry)
@@ -686,6 +704,12 @@ def check_always(model: Model, prop: Property) -> Result:
 def _place(entry: dict) -> str:
     low, high = entry["time_in_mode_s"]
     return f" in {entry['mode']}, {low:.4g}-{high:.4g} s after entering it"
+
+
+def _span_text(piece, k: int) -> str:
+    """The times after the visit's start that its set k covers, for a message."""
+    low, high = piece.span(k)
+    return f"{low:.4g}-{high:.4g} s"
 
 
 def _certificate(flowpipe, step: float, rounds: int, report: list,
@@ -881,8 +905,7 @@ def _meets(flowpipe, region: _Region, horizon: float):
     for piece in flowpipe.pieces:
         if (region.modes is not None and piece.mode not in region.modes) or not piece.sets:
             continue
-        k = np.arange(len(piece.sets))
-        keep = np.flatnonzero((piece.start_low + k * piece.delta <= horizon))
+        keep = np.flatnonzero(piece.start_low + piece.starts_ends()[0] <= horizon)
         if not keep.size:
             continue
         least = -supports(-region.H, [piece.sets[j] for j in keep])    # sets x rows
@@ -991,8 +1014,8 @@ def check_never(model: Model, prop: Property) -> Result:
         region, (piece, k) = skipped
         return _result(model, prop, Verdict.UNKNOWN, start,
                        f"the small-angle model's sets already meet {region.text} in "
-                       f"{piece.mode}, {k * piece.delta:.4g}-{(k + 1) * piece.delta:.4g} s "
-                       "after entering it, and every argument of a sine or cosine ranges "
+                       f"{piece.mode}, {_span_text(piece, k)} after entering it, "
+                       "and every argument of a sine or cosine ranges "
                        "over its value at zero states, so the enclosure's rounds were not "
                        "run; no simulated witness was found")
     if flowpipe is None:
@@ -1005,8 +1028,8 @@ def check_never(model: Model, prop: Property) -> Result:
                        None, certificate)
     region, ((piece, k), *_others) = first_meeting
     return _result(model, prop, Verdict.UNKNOWN, start, f"a reachable set meets "
-                   f"{region.text} in {piece.mode}, {k * piece.delta:.4g}-"
-                   f"{(k + 1) * piece.delta:.4g} s after entering it; a smaller step may "
+                   f"{region.text} in {piece.mode}, {_span_text(piece, k)} after "
+                   "entering it; a smaller step may "
                    "help; no simulated witness was found", None, certificate)
 
 
@@ -1147,9 +1170,9 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
                          if r.modes is None or piece.mode in r.modes)]
         reached = inside[0] if inside else None
         sets = piece.sets if reached is None else piece.sets[:reached]
-        # a run that enters the visit last is in the goal from reached * delta after that
+        # a run that enters the visit last is in the goal from the start of set reached on
         last = (piece.window(len(piece.sets) - 1)[1] if reached is None
-                else piece.start_high + reached * piece.delta)
+                else piece.start_high + piece.span(reached)[0])
         if last > T * (1 + 1e-9):
             return (f"runs may be in {piece.mode} until t = {last:.4g} s"
                     + (" before its sets lie in the goal" if reached is not None else ""))

@@ -147,7 +147,8 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     dt = piece.delta if piece.delta > 0 else 0.01
     x0 = np.asarray(starts[chain[0].mode].center, dtype=float)
     late = min(piece.start_high - piece.start_low, (len(chain) - 1) * LATE_STEPS * dt)
-    span = min(entries[-1] + late + (last + 2) * max(piece.delta, dt), horizon) - entries[-1]
+    reach = piece.span(last)[1] if piece.delta > 0 else dt     # the end of set ``last``
+    span = min(entries[-1] + late + reach + max(piece.delta, dt), horizon) - entries[-1]
     status = "none"
     if aim is not None:      # into a region: the centre disturbance first
         nominal = [[] for _ in path]
@@ -155,7 +156,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
             end = entries[j + 1] if j + 1 < len(path) else entries[-1] + span
             _append(nominal[j], entries[j], end, np.zeros(mode.U.G.shape[1]))
         status, run = _run(path, edges, entries, nominal, row, x0, dt)
-    earliest = 0.0 if aim is None else aim * max(piece.delta, dt)
+    earliest = 0.0 if aim is None or piece.delta == 0 else piece.span(aim)[0]
     plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt, earliest)
     if status != "found":
         status, run = _run(path, edges, entries, plan, row, x0, dt)

@@ -26,7 +26,16 @@ each initial (mode, set), :func:`reach_hybrid` computes the zonotope flowpipe of
   are joined into their interval hull, mapped by the reset, and start a flowpipe
   in the target mode whose start time is uncertain: [first, last + delta] of
   the sets that met the guard. A flowpipe that starts in [a, b] has its k-th set
-  over [a + k delta, b + (k + 1) delta].
+  over [a + s_k, b + s_(k+1)], where [s_k, s_(k+1)] is the set's time in the mode
+  (k delta, except in a lead-in);
+* on a stiff step (delta rho(|A|) > LEAD_STIFF), starts each visit with a **lead-in**:
+  the first steps, up to LEAD_TIME_CONSTANTS / rho(|A|) s, are computed with sub-steps
+  h (h rho(|A|) <= LEAD_STIFF), and the rest of the flowpipe starts from the time-point
+  set at their end. A jump changes the control law at once, and the fast modes (the
+  rotor's flapping) move within a step; one set over the whole step encloses that
+  motion by a chord and a hull, which the next visit inherits through its joined
+  start (on the Fig. 10 mission, |b1| in Emergency from 1.10 to 0.43 rad, small-angle
+  model, docs/reachability.md 3).
 
 Pending starts in the same mode are joined (interval hull, union of start
 windows) before the mode is computed, and modes are taken in the topological
@@ -40,17 +49,23 @@ horizon the result says so (``complete`` is False) and it is not a proof.
 from __future__ import annotations
 
 import math
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
 
-from hhv.reach.linear import reach_zonotope
+from hhv.reach.linear import spectral_radius, reach_zonotope
 from hhv.sets import Box, ConvexSet, Zonotope, to_zonotope
 
 _TIME_TOL = 1e-9   # s, relative to max(1, t): instants closer than this are one
 START_ORDER = 4.0  # generators per dimension of a visit's start set (Girard reduction)
+LEAD_STIFF = 0.5
+"""A step with delta rho(|A|) above this starts each visit with a lead-in of sub-steps h,
+h rho(|A|) <= LEAD_STIFF (module docstring)."""
+LEAD_TIME_CONSTANTS = 5.0
+"""The lead-in lasts at least this many of the fastest time constant 1 / rho(|A|), in
+whole steps."""
 ORDER = 4.0
 """Generators per dimension of a flowpipe's input part (GLGM06 reduction). Measured on
 the Fig. 10 mission (23 states, 16 visits of up to 4,200 steps): against 10 for both
@@ -83,8 +98,10 @@ class LinearEdge:
 class Piece:
     """The flowpipe of one visit to a mode, started at a time in [start_low, start_high].
 
-    A visit that must end at once (its invariant's clock is at its limit) has
-    ``delta`` 0 and its start set as its only set."""
+    Set k covers the times [spans[k], spans[k + 1]] s after the start (None: k delta
+    to (k + 1) delta; a lead-in has shorter sets first). A visit that must end at
+    once (its invariant's clock is at its limit) has ``delta`` 0 and its start set as
+    its only set."""
 
     mode: str
     sets: list[Zonotope]
@@ -97,9 +114,25 @@ class Piece:
     #                              taken ``offset`` s after that piece's start (its earliest)
     end: Zonotope | None = None  # the time-point set where a clock row of the invariant
     #                              ends the visit before the horizon (None: no such end)
+    spans: np.ndarray | None = None
+
+    def span(self, k: int) -> tuple[float, float]:
+        """The times (s) after the visit's start that set k covers."""
+        if self.spans is None:
+            return k * self.delta, (k + 1) * self.delta
+        return float(self.spans[k]), float(self.spans[k + 1])
+
+    def starts_ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """span(k) of every set, as two arrays."""
+        if self.spans is None:
+            k = np.arange(len(self.sets))
+            return k * self.delta, (k + 1) * self.delta
+        return self.spans[:-1], self.spans[1:]
 
     def window(self, k: int) -> tuple[float, float]:
-        return self.start_low + k * self.delta, self.start_high + (k + 1) * self.delta
+        """The absolute times (s) that set k covers."""
+        s0, s1 = self.span(k)
+        return self.start_low + s0, self.start_high + s1
 
 
 @dataclass
@@ -127,9 +160,9 @@ class HybridFlowpipe:
         for piece in self.pieces:
             if (modes is not None and piece.mode not in modes) or not piece.sets:
                 continue
-            k = np.arange(len(piece.sets))
-            keep = np.flatnonzero((piece.start_high + (k + 1) * piece.delta >= t0)
-                                  & (piece.start_low + k * piece.delta <= t1))
+            s0, s1 = piece.starts_ends()
+            keep = np.flatnonzero((piece.start_high + s1 >= t0)
+                                  & (piece.start_low + s0 <= t1))
             if not keep.size:
                 continue
             values = supports(D, [piece.sets[j] for j in keep])   # sets x directions
@@ -207,8 +240,12 @@ def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
 
 def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
                  initial: list[tuple[str, ConvexSet]], horizon: float, delta: float,
-                 max_jumps: int = 20, order: float = ORDER) -> HybridFlowpipe:
-    """The reachable sets over [0, horizon] (module docstring)."""
+                 max_jumps: int = 20, order: float = ORDER,
+                 stop: Callable[[HybridFlowpipe], str | None] | None = None
+                 ) -> HybridFlowpipe:
+    """The reachable sets over [0, horizon] (module docstring). ``stop``, called with
+    the result after each visit, may end the search early with a reason: the result
+    is then incomplete, as with the jump bound."""
     by_name = {m.name: m for m in modes}
     rank = _order(modes, edges)
     result = HybridFlowpipe()
@@ -231,8 +268,33 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
         result.pieces.append(piece)
         if reason:
             result.complete, result.reason = False, reason
+        stopped = stop(result) if stop is not None else None
+        if stopped:
+            result.complete, result.reason = False, stopped
+            return result
         pending.extend(jumps_out)
     return result
+
+
+def _flowpipe(A: np.ndarray, start: Zonotope, U: Zonotope, step: float, steps: int,
+              order: float) -> tuple[list[Zonotope], np.ndarray | None, Zonotope]:
+    """The sets of ``steps`` steps from ``start``, their times in the mode (None: k step
+    to (k + 1) step) and the time-point set at the end; with a lead-in on a stiff step
+    (module docstring)."""
+    rho = spectral_radius(np.abs(A))
+    if step * rho <= LEAD_STIFF:
+        flowpipe = reach_zonotope(A, start, U, step, steps, order=order)
+        return flowpipe.sets, None, flowpipe.end
+    lead = min(steps, max(1, math.ceil(LEAD_TIME_CONSTANTS / (rho * step) - 1e-9)))
+    split = math.ceil(step * rho / LEAD_STIFF)
+    first = reach_zonotope(A, start, U, step / split, lead * split, order=order)
+    spans = np.arange(lead * split + 1) * (step / split)
+    if lead == steps:
+        return first.sets, spans, first.end
+    rest = reach_zonotope(A, first.end.reduce(START_ORDER), U, step, steps - lead,
+                          order=order)
+    spans = np.concatenate([spans, lead * step + np.arange(1, steps - lead + 1) * step])
+    return first.sets + rest.sets, spans, rest.end
 
 
 def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: int,
@@ -268,18 +330,19 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     else:
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
-        flowpipe = reach_zonotope(mode.A, start, U, step, steps, order=order)
+        sets, spans, end = _flowpipe(mode.A, start, U, step, steps, order)
         kept: list[Zonotope] = []
         contact = None
-        for region in flowpipe.sets:
+        for region in sets:
             cut = _cut(region, invariant)   # None when wholly outside: all have left
             if cut is None:
                 break
             if cut is not region and contact is None:
                 contact = len(kept)
             kept.append(cut)
-        piece = Piece(mode.name, kept, step, low, high, jumps, contact)
-        end = flowpipe.end if len(kept) == steps else None
+        piece = Piece(mode.name, kept, step, low, high, jumps, contact,
+                      spans=None if spans is None else spans[:len(kept) + 1])
+        end = end if len(kept) == len(sets) else None
     if ended:
         piece.end = end
     out, reason = [], ""

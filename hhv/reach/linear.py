@@ -139,7 +139,7 @@ class Discretisation:
         first = np.minimum(alpha, _apply(chord, _largest(field_set.linear_map(A))) + varying)
         step = np.minimum(beta, varying)
         low, high = -first, first
-        if delta * _spectral_radius(np.abs(A)) > STIFF:
+        if delta * spectral_radius(np.abs(A)) > STIFF:
             # stiff step: the sampled flow bounds the chord's distance, and the input's
             # effect int e^{As} u0 lies in [-W|U0|, W|U0|]; measured from the mean of u0
             # over the step (the reference of the boxes above) it is W|U0| + delta |U0| off
@@ -221,7 +221,7 @@ STIFF = 0.5
 (:func:`_sampled_chord`); below it the Phi2 series converges fast and is as tight."""
 
 
-def _spectral_radius(M: np.ndarray) -> float:
+def spectral_radius(M: np.ndarray) -> float:
     """rho(M), numerically: it only chooses between sound bounds and sets a grid's size,
     so its rounding does not matter."""
     return float(np.max(np.abs(np.linalg.eigvals(M)), initial=0.0))
@@ -245,13 +245,17 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     With the affine flow written as x~' = A~ x~ (x~ = (x, 1), A~ = [[A, u], [0, 0]]), the
     distance is M(t) x~0 with M(t) = e^{A~t} - I - (t/delta)(Phi~ - I). On a grid
     t_j = j h, M(t_j + s) = M(t_j) + e^{A~t_j}(e^{A~s} - I) - (s/delta)(Phi~ - I) for
-    s in [0, h], and |e^{A~s} - I| <= e^{|A~|h} - I entrywise. So every M(t) lies in the
-    interval matrix [Mlo, Mhi] of the entrywise hulls over the grid, widened by
-    |e^{A~t_j}| (e^{|A~|h} - I), and the distance lies in the interval hull of
-    mid X~0 + rad |X~0|. Unlike the power series of the Phi2 box, this uses the flow
-    itself, so it stays of the size of |x| on stiff steps, where delta rho(|A|) >> 1
-    and the series' terms are large and cancel (the 28-state helicopter at a step of
-    0.1 s: rho(|A|) delta = 10).
+    s in [0, h]. The last term moves M(t_j) x~0 along a segment, whose ends are
+    bounded on X0 (exactly, on the zonotope, or through the interval matrix [Mlo, Mhi]
+    of the entrywise hulls over the grid). The middle one is e^{A~t_j} int_0^s e^{A~r}
+    dr A~ x~0, and A~ x~0 = (A x0 + u, 0) is the vector field at x0: its size is
+    at most |e^{A~t_j}| int_0^h e^{|A~|r} dr |A X0 + u| entrywise, with |A X0 + u| the
+    field's largest absolute values over X0. It measures the motion, not the state:
+    states of tens of metres whose differences are fed back (a position and its
+    reference) add nothing where the field cancels them. Unlike the power series of
+    the Phi2 box, this uses the flow itself, so it stays of the size of the motion on
+    stiff steps, where delta rho(|A|) >> 1 and the series' terms are large and cancel
+    (the 28-state helicopter at a step of 0.1 s: rho(|A|) delta = 10).
 
     Also W >= int_0^delta |e^{As}| ds entrywise (the sum over the grid of
     h |e^{A t_j}| e^{|A| h}), so that int_0^delta e^{As} u(s) ds lies in [-W|U|, W|U|].
@@ -260,13 +264,18 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     At = np.zeros((n + 1, n + 1))
     At[:n, :n], At[:n, n] = A, u
     magnitude = np.abs(At)
-    rho = _spectral_radius(magnitude)
+    rho = spectral_radius(magnitude)
     samples = min(MAX_CHORD_SAMPLES, max(1, int(math.ceil(delta * rho / CHORD_SAMPLE))))
     h = delta / samples
     E = expm(At * h)
-    spread = expm(magnitude * h) - np.eye(n + 1)
+    block = np.zeros((2 * (n + 1), 2 * (n + 1)))
+    block[:n + 1, :n + 1], block[:n + 1, n + 1:] = magnitude * h, np.eye(n + 1) * h
+    with np.errstate(over="ignore", invalid="ignore"):
+        grown = expm(block)
+    growth = grown[:n, :n]                                   # e^{|A| h}
+    within = grown[:n + 1, n + 1:][:, :n]      # int_0^h e^{|A~| r} dr, on the field's rows
     jump = expm(At * delta)[:n] - np.eye(n + 1)[:n]          # Phi~ - I
-    growth = spread[:n, :n] + np.eye(n)          # e^{|A| h}
+    field = _largest(X0.linear_map(A).minkowski_sum(Point(u)))   # |A X0 + u|
     size = np.concatenate([_largest(X0), [1.0]])  # |X~0|
     Z = to_zonotope(X0)
     exact = Z is not None and samples * n * (Z.G.shape[1] + 1) <= EXACT_CHORD_BUDGET
@@ -275,27 +284,29 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     flow, identity = np.eye(n + 1), np.eye(n + 1)[:n]
     low, high = np.zeros(n), np.zeros(n)
     Mlo, Mhi = np.zeros((n, n + 1)), np.zeros((n, n + 1))
+    motion = np.zeros(n)         # the largest |e^{A~t_j}| int_0^h e^{|A~|r} dr |A X0 + u|
     W = np.zeros((n, n))
     for j in range(samples):
         M = flow[:n] - identity - (j * h / delta) * jump
         ahead = M - (h / delta) * jump
         magnitude_j = np.abs(flow[:n])
-        slack = magnitude_j @ spread
+        moved = magnitude_j @ (within @ field)
         if exact:
             for N in (M, ahead):
-                spread_j = np.abs(N @ G).sum(axis=1) + slack @ size
+                spread_j = np.abs(N @ G).sum(axis=1) + moved
                 low = np.minimum(low, N @ c - spread_j)
                 high = np.maximum(high, N @ c + spread_j)
         else:
-            Mlo = np.minimum(Mlo, np.minimum(M, ahead) - slack)
-            Mhi = np.maximum(Mhi, np.maximum(M, ahead) + slack)
+            motion = np.maximum(motion, moved)
+            Mlo = np.minimum(Mlo, np.minimum(M, ahead))
+            Mhi = np.maximum(Mhi, np.maximum(M, ahead))
         W += h * magnitude_j[:, :n] @ growth
         flow = flow @ E
     if exact:
         return low, high, W
     mid, rad = (Mlo + Mhi) / 2, (Mhi - Mlo) / 2
     image = X0.linear_map(mid[:, :n]).interval_hull()
-    radius = rad @ size
+    radius = rad @ size + motion
     return image.low + mid[:, n] - radius, image.high + mid[:, n] + radius, W
 
 

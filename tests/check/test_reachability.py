@@ -123,18 +123,23 @@ def test_a_row_required_in_some_modes_only(tmp_path):
 
 
 def test_mission_is_unknown_with_the_reason(specs_dir):
-    """Even the small-angle model's sets pass the attitude and flapping limits (in
-    Emergency, right after a Fault: its start set is the interval hull of the whole
-    mission's states), so the enclosure's rounds are not run, and the message says
-    where."""
+    """The small-angle model's sets pass the pitch limit in Emergency, right after a
+    Fault (its start set is the interval hull of the whole mission's states), so for
+    `attitude` the enclosure's rounds are not run, and the message says where. For
+    `flapping` they stay below the limits (the lead-in of each visit), the rounds run,
+    and they do not close: the heading is not held, and the message names it."""
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
-    for name in ("attitude", "flapping"):
-        result = found[name]
-        assert result.verdict is Verdict.UNKNOWN
-        assert "small-angle model's sets already pass" in result.message
-        assert "(Emergency_s, Emergency_p, vc)" in result.message
-        rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
-        assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) > 0
+    attitude, flapping = found["attitude"], found["flapping"]
+    assert attitude.verdict is Verdict.UNKNOWN
+    assert "small-angle model's sets already pass" in attitude.message
+    assert "(Emergency_s, Emergency_p, vc)" in attitude.message
+    rows = attitude.certificate["small_angle_model"]["constraints"]   # labelled as such
+    assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) > 0
+    assert flapping.verdict is Verdict.UNKNOWN
+    assert "did not close" in flapping.message and "x_out[3]" in flapping.message
+    assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in flapping.message
+    rows = flapping.certificate["small_angle_model"]["constraints"]
+    assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) < 0
 
 
 GROWING = """\
@@ -442,7 +447,8 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
         solution = solve_ivp(rhs, (0.0, prop.horizon), y, t_eval=times, rtol=1e-10,
                              atol=1e-12, max_step=0.05)
         for t, x in zip(solution.t, solution.y.T):
-            k = min(int(t / piece.delta), len(piece.sets) - 1)
+            starts = piece.starts_ends()[0]
+            k = max(0, int(np.searchsorted(starts, t, side='right')) - 1)
             assert piece.sets[k].contains(x, tol=1e-7)
             for d in directions:
                 assert d @ x <= flowpipe.bound(d, t, t) + 1e-7

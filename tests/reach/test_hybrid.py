@@ -127,3 +127,32 @@ def test_cut_keeps_every_point_of_the_intersection():
             assert cut.contains(x, tol=1e-9)
     a = np.ones(2)
     assert _cut(Zonotope(np.zeros(2), np.eye(2)), _rows([(a, -3.0)], 2)) is None
+
+
+def test_a_stiff_visit_starts_with_a_lead_in():
+    """x1' = -100 (x1 - x2) + u follows x2 in [0.9, 1.1] within a few hundredths of a
+    second; x3 is a slow filter of x1. At a step of 0.05 s (delta rho(|A|) = 5) the
+    visit starts with sub-steps of 0.005 s, and its sets cover their own times: every
+    simulated state (random start, random piecewise-constant u) lies in the set whose
+    span holds its time. The bound of x1 over the first step is near the truth (1.11);
+    one set over the whole step gives 1.88."""
+    A = np.array([[-100.0, 100.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, -1.0]])
+    modes = [LinearMode("m", A, Zonotope(np.zeros(3), np.array([[1.0], [0.0], [0.0]])))]
+    result = reach_hybrid(modes, [], [("m", Box([-0.1, 0.9, 0.0], [0.1, 1.1, 0.0]))],
+                          1.0, 0.05)
+    (piece,) = result.pieces
+    starts, ends = piece.starts_ends()
+    assert starts[0] == 0 and ends[-1] == pytest.approx(1.0) and np.all(ends > starts)
+    assert ends[0] == pytest.approx(0.005) and ends[10] == pytest.approx(0.1)
+    assert 1.11 <= result.bound(np.array([1.0, 0.0, 0.0]), 0.0, 0.05) <= 1.25
+    rng = np.random.default_rng(3)
+    for _run in range(10):
+        x = rng.uniform([-0.1, 0.9, 0.0], [0.1, 1.1, 0.0])
+        for t0 in np.arange(0.0, 1.0, 0.02):
+            u = rng.uniform(-1, 1)
+            sol = solve_ivp(lambda _t, y, u=u: A @ y + np.array([u, 0.0, 0.0]),
+                            (t0, t0 + 0.02), x, dense_output=True, rtol=1e-10, atol=1e-12)
+            for t in np.linspace(t0, t0 + 0.02, 9):
+                k = min(int(np.searchsorted(starts, t, side="right")) - 1, len(starts) - 1)
+                assert piece.sets[k].contains(sol.sol(t), tol=1e-9), (t, k)
+            x = sol.y[:, -1]
