@@ -42,6 +42,17 @@ windows) before the mode is computed, and modes are taken in the topological
 order of the mode graph's strongly connected components, so that a mode that
 every other mode can jump to (an emergency mode) is computed once.
 
+A joined start's hull combines, at its corners, states that no trajectory has
+together. The sets stay those of the hull (for cuts, guards and the next jumps), and
+the piece keeps the **members** of the join (each set that met the guard, reduced)
+in a :class:`hhv.reach.linear.UnionFlowpipe`: a bound along a direction is, set by
+set, the smaller of the hull set's support and the largest of the members' flowpipes'
+(LGG09 supports, which differ only in their homogeneous term), computed for the sets
+in the order of their supports until no set left can beat the best
+(:meth:`HybridFlowpipe.bounds`). On the Fig. 10 mission's Emergency mode
+(entered from 4,335 sets), the small-angle bound of |theta| falls from 0.540 to
+0.375 rad and of |b1| from 0.43 to 0.21.
+
 Jumps are bounded by ``max_jumps``; when the bound stops the search before the
 horizon the result says so (``complete`` is False) and it is not a proof.
 """
@@ -55,7 +66,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from hhv.reach.linear import spectral_radius, reach_zonotope
+from hhv.reach.linear import UnionFlowpipe, reach_zonotope, reduce_members, spectral_radius
 from hhv.sets import Box, ConvexSet, Zonotope, to_zonotope
 
 _TIME_TOL = 1e-9   # s, relative to max(1, t): instants closer than this are one
@@ -115,6 +126,7 @@ class Piece:
     end: Zonotope | None = None  # the time-point set where a clock row of the invariant
     #                              ends the visit before the horizon (None: no such end)
     spans: np.ndarray | None = None
+    joined: UnionFlowpipe | None = None   # the flowpipe from the members of a joined start
 
     def span(self, k: int) -> tuple[float, float]:
         """The times (s) after the visit's start that set k covers."""
@@ -153,7 +165,8 @@ class HybridFlowpipe:
                modes: Collection[str] | None = None) -> tuple[np.ndarray, list]:
         """For each row d of ``directions``: sup of d.x(t) over [t0, t1] in ``modes``
         (every mode if None; -inf if no set is there) and where it is attained, as
-        (piece, k) or None."""
+        (piece, k) or None. A piece with a joined start bounds each set by the smaller
+        of its support and the union flowpipe's (module docstring)."""
         D = np.asarray(directions, dtype=float)
         best = np.full(D.shape[0], -math.inf)
         where: list = [None] * D.shape[0]
@@ -166,14 +179,38 @@ class HybridFlowpipe:
             if not keep.size:
                 continue
             values = supports(D, [piece.sets[j] for j in keep])   # sets x directions
-            top = values.argmax(axis=0)                           # the first largest
-            peak = values[top, np.arange(D.shape[0])]
-            for i in np.flatnonzero(peak > best):
-                best[i], where[i] = peak[i], (piece, int(keep[top[i]]))
+            for i in range(D.shape[0]):
+                peak, k = _peak(piece, D[i], keep, values[:, i], best[i])
+                if peak > best[i]:
+                    best[i], where[i] = peak, (piece, k)
         return best, where
 
     def modes_reached(self) -> set[str]:
         return {p.mode for p in self.pieces if p.sets}
+
+
+def _peak(piece: Piece, d: np.ndarray, keep: np.ndarray, values: np.ndarray,
+          floor: float) -> tuple[float, int]:
+    """The largest bound of d.x over the piece's sets ``keep`` (``values``: their
+    supports), and the set where it is; with a joined start, each set's bound is the
+    smaller of its support and the union flowpipe's, taken in the order of the
+    supports until no set left can beat the best so far (nor ``floor``)."""
+    order = np.argsort(-values, kind="stable")
+    if piece.joined is None:
+        return float(values[order[0]]), int(keep[order[0]])
+    peak, where = -math.inf, int(keep[order[0]])
+    for i in range(0, order.size, _BATCH):
+        batch = order[i:i + _BATCH]
+        if values[batch[0]] <= max(peak, floor):
+            break
+        bounds = np.minimum(values[batch], piece.joined.supports(d, keep[batch]))
+        j = int(bounds.argmax())
+        if bounds[j] > peak:
+            peak, where = float(bounds[j]), int(keep[batch[j]])
+    return peak, where
+
+
+_BATCH = 16   # sets whose union bounds are computed together
 
 
 def supports(D: np.ndarray, regions: list[Zonotope]) -> np.ndarray:
@@ -250,18 +287,21 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
     rank = _order(modes, edges)
     result = HybridFlowpipe()
     pending: list[tuple] = [
-        (name, to_zonotope(region) or region, 0.0, 0.0, 0, None) for name, region in initial]
+        (name, to_zonotope(region) or region, 0.0, 0.0, 0, None, None)
+        for name, region in initial]
     while pending:
         name = min(pending, key=lambda p: (rank[p[0]], p[2]))[0]
         joined = [p for p in pending if p[0] == name]
         pending = [p for p in pending if p[0] != name]
         start = (joined[0][1] if len(joined) == 1
                  else to_zonotope(_hull([p[1] for p in joined])))
+        members = (joined[0][6] if len(joined) == 1 else
+                   [m for p in joined for m in (p[6] or reduce_members([p[1]]))])
         low, high = min(p[2] for p in joined), max(p[3] for p in joined)
         jumps = max(p[4] for p in joined)
         piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
                                           delta, order, [e for e in edges if e.source == name],
-                                          max_jumps)
+                                          max_jumps, members)
         if piece is None:
             continue
         piece.origin = min(joined, key=lambda p: p[2])[5]
@@ -277,31 +317,35 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
 
 
 def _flowpipe(A: np.ndarray, start: Zonotope, U: Zonotope, step: float, steps: int,
-              order: float) -> tuple[list[Zonotope], np.ndarray | None, Zonotope]:
+              order: float) -> tuple[list[Zonotope], np.ndarray | None, Zonotope, list]:
     """The sets of ``steps`` steps from ``start``, their times in the mode (None: k step
-    to (k + 1) step) and the time-point set at the end; with a lead-in on a stiff step
-    (module docstring)."""
+    to (k + 1) step), the time-point set at the end, and the runs of equal steps as
+    (discretisation, count); with a lead-in on a stiff step (module docstring)."""
     rho = spectral_radius(np.abs(A))
     if step * rho <= LEAD_STIFF:
         flowpipe = reach_zonotope(A, start, U, step, steps, order=order)
-        return flowpipe.sets, None, flowpipe.end
+        return flowpipe.sets, None, flowpipe.end, [(flowpipe.discretisation, steps)]
     lead = min(steps, max(1, math.ceil(LEAD_TIME_CONSTANTS / (rho * step) - 1e-9)))
     split = math.ceil(step * rho / LEAD_STIFF)
     first = reach_zonotope(A, start, U, step / split, lead * split, order=order)
     spans = np.arange(lead * split + 1) * (step / split)
+    parts = [(first.discretisation, lead * split)]
     if lead == steps:
-        return first.sets, spans, first.end
+        return first.sets, spans, first.end, parts
     rest = reach_zonotope(A, first.end.reduce(START_ORDER), U, step, steps - lead,
                           order=order)
     spans = np.concatenate([spans, lead * step + np.arange(1, steps - lead + 1) * step])
-    return first.sets + rest.sets, spans, rest.end
+    return (first.sets + rest.sets, spans, rest.end,
+            parts + [(rest.discretisation, steps - lead)])
 
 
 def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: int,
            horizon: float, delta: float, order: float, edges: list[LinearEdge],
-           max_jumps: int):
+           max_jumps: int, members: list | None = None):
     """One visit: its piece, the starts it gives in other modes, and a reason if the
-    jump bound cut it short."""
+    jump bound cut it short. ``members``: the sets whose hull is ``start``
+    (:func:`hhv.reach.linear.reduce_members`), for the union flowpipe of the piece's
+    bounds."""
     U = to_zonotope(mode.U)
     clocks, others = [], []
     for a, b in mode.invariant:
@@ -330,7 +374,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     else:
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
-        sets, spans, end = _flowpipe(mode.A, start, U, step, steps, order)
+        sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, order)
         kept: list[Zonotope] = []
         contact = None
         for region in sets:
@@ -342,6 +386,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
             kept.append(cut)
         piece = Piece(mode.name, kept, step, low, high, jumps, contact,
                       spans=None if spans is None else spans[:len(kept) + 1])
+        if members is not None:
+            piece.joined = UnionFlowpipe(members, parts)
         end = end if len(kept) == len(sets) else None
     if ended:
         piece.end = end
@@ -381,6 +427,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         after = to_zonotope(_hull(regions) if len(regions) > 1 else regions[0])
         after = after.linear_map(edge.M)
         after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
+        images = (reduce_members(regions, edge.M, np.asarray(edge.c, dtype=float))
+                  if len(regions) > 1 else None)
         if first < horizon:
-            out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low)))
+            out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low),
+                        images))
     return piece, out, reason

@@ -331,6 +331,7 @@ class Flowpipe:
 
     ``support(l)`` gives rho(l, Omega_k) for every k; ``bound(l, t0, t1)`` the
     largest value of l'x(t) over [t0, t1] that the flowpipe allows.
+    ``discretisation`` is the one the sets were computed with.
     """
 
     delta: float
@@ -338,6 +339,7 @@ class Flowpipe:
     _support: callable
     sets: list[ConvexSet] | None = None
     end: ConvexSet | None = None
+    discretisation: Discretisation | None = None
     cache: dict = field(default_factory=dict)
 
     def times(self) -> np.ndarray:
@@ -468,4 +470,155 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
         picked = _supports(V, ell)
         return _supports(omega0, ell) + np.concatenate([[0.0], np.cumsum(picked)[:-1]])
 
-    return Flowpipe(delta, steps, support, sets if keep_sets else None, end)
+    return Flowpipe(delta, steps, support, sets if keep_sets else None, end, disc)
+
+
+MEMBER_ORDER = 4.0
+"""Generators per dimension of each member of a :class:`UnionFlowpipe`
+(:func:`reduce_members`). Measured on the Fig. 10 mission's Emergency mode (4,335
+members of about 9 generators per dimension), small-angle |b1|, |theta| bounds and the
+time of the eight bounds: unreduced 0.2063, 0.3725 rad in 1.73 s; order 4: 0.2125,
+0.3746 in 0.58 s; order 2: 0.2325, 0.3794 in 0.41 s."""
+
+
+def reduce_members(zonotopes: list[Zonotope], M: np.ndarray | None = None,
+                   c: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The zonotopes reduced to MEMBER_ORDER by Girard's method and mapped by
+    x -> M x + c (if given), in blocks of equal shape: [(centres K x n, generators
+    K x n x m)], the members of a :class:`UnionFlowpipe`."""
+    groups: dict[int, list[Zonotope]] = {}
+    for z in zonotopes:
+        groups.setdefault(z.G.shape[1], []).append(z)
+    blocks = []
+    for group in groups.values():
+        centres = np.array([z.c for z in group])
+        G = np.array([z.G for z in group])
+        n, m = G.shape[1], G.shape[2]
+        limit = int(np.floor(MEMBER_ORDER * n))
+        if m > limit:
+            # Girard's score, summed over the block: the sets of one flowpipe share
+            # the meaning of their columns (the start's generators mapped, the
+            # inputs' in the order they were added), so one choice serves them all
+            size = np.abs(G)
+            score = size.sum(axis=(0, 1)) - size.max(axis=1).sum(axis=0)     # m
+            order = np.argsort(score, kind="stable")
+            boxed = m - limit + n
+            small = np.zeros(m)
+            small[order[:boxed]] = 1.0
+            box = size @ small                                                # K x n
+            G = np.concatenate([np.take(G, np.sort(order[boxed:]), axis=2),
+                                box[:, :, None] * np.eye(n)[None]], axis=2)
+        if M is not None:
+            centres = centres @ M.T + c
+            G = M @ G
+        blocks.append((centres, G))
+    return blocks
+
+
+class UnionFlowpipe:
+    """Support functions of the flowpipe from a union of zonotopes, LGG09 per member.
+
+    A visit entered by many sets (every set of a visit that meets a guard) starts
+    from a set that contains them all, their interval hull, whose corners combine
+    states that no trajectory has together. Along a direction l the flowpipe from
+    the union Z_1 u ... u Z_K is the largest of the members' flowpipes, and in
+    LGG09 form only the homogeneous term depends on the member:
+
+        rho(l, Omega_k) = max_i max(rho(Phi'^k l, Z_i),
+                                    rho(Phi'^(k+1) l, Z_i) + l_k.drift + delta rho(l_k, U0))
+                          + l_k.c_E + |l_k|.r_E + sum_(j<k) rho(Phi'^j l, V),
+
+    l_k = Phi'^k l, with the error box (c_E, r_E) of the :class:`Discretisation` of
+    the flowpipe computed from a *cover*, a set that contains every start a
+    trajectory can have (the hull): the box bounds each trajectory's distance from
+    its chord, and a trajectory from a member that lies in the cover has it.
+    ``parts`` gives the flowpipe's steps as (discretisation, count) runs (a lead-in
+    and the rest, :mod:`hhv.reach.hybrid`): part p starts from e^(A T_p) Z_i + I_p,
+    with I_p the inputs' effect up to its start time T_p (support: the sums of
+    rho(., V) of the parts before), and its discretisation must be that of a cover
+    of those states. ``members`` are blocks (centres K x n, generators K x n x m) from
+    :func:`reduce_members`. The bounds hold for the trajectories from members that
+    lie in the first cover; for them, ``supports(l, k)`` is an upper bound of l.x(t)
+    over set k's time.
+    """
+
+    def __init__(self, members: list[tuple[np.ndarray, np.ndarray]],
+                 parts: list[tuple[Discretisation, int]]):
+        width = max(G.shape[2] for _c, G in members)
+        self.centres = np.vstack([c for c, _G in members])                  # K x n
+        n = self.centres.shape[1]
+        self.G = np.zeros((self.centres.shape[0], n, width))               # K x n x m
+        first = 0
+        for _c, G in members:
+            self.G[first:first + G.shape[0], :, :G.shape[2]] = G
+            first += G.shape[0]
+        self.radii = np.abs(self.G).sum(axis=2)                             # K x n
+        self.parts = parts
+        self.first = np.cumsum([0] + [count for _disc, count in self.parts])
+        self._cache: dict = {}
+        self.flows = [np.eye(n)]     # e^(A T_p): from time 0 to each part's start
+        for disc, count in self.parts[:-1]:
+            self.flows.append(np.linalg.matrix_power(disc.Phi, count) @ self.flows[-1])
+
+    def _members(self, directions: np.ndarray) -> np.ndarray:
+        """max_i rho(d, Z_i) for each row d. A member whose interval hull's support is
+        below the support of the member where that is largest cannot be the largest,
+        and is skipped."""
+        out = np.empty(directions.shape[0])
+        hulls = directions @ self.centres.T + np.abs(directions) @ self.radii.T   # rows x K
+        for row, (d, top) in enumerate(zip(directions, hulls.argmax(axis=1))):
+            least = self.centres[top] @ d + np.abs(d @ self.G[top]).sum()
+            keep = np.flatnonzero(hulls[row] > least)
+            out[row] = least if not keep.size else max(least, float(
+                (self.centres[keep] @ d
+                 + np.abs(np.einsum("n,knm->km", d, self.G[keep])).sum(axis=1)).max()))
+        return out
+
+    def _inputs_before(self, part: int, directions: np.ndarray) -> np.ndarray:
+        """rho(d, I_part) for each row d: the inputs' effect up to the part's start."""
+        total = np.zeros(directions.shape[0])
+        ds = directions
+        for disc, count in reversed(self.parts[:part]):
+            for _ in range(count):
+                total += ds @ disc.drift + disc.input_supports(ds)
+                ds = ds @ disc.Phi
+        return total
+
+    def _along(self, d: np.ndarray, part: int, last: int) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi'^j d, and sum_{i<j} rho(Phi'^i d, V)) in the part, for j = 0..last at
+        least; kept for the last few directions (the bounds ask for a direction's sets
+        in batches) and extended on demand."""
+        key = (d.tobytes(), part)
+        disc, _count = self.parts[part]
+        ells, before = self._cache.pop(key, (d[None, :], np.zeros(1)))
+        if ells.shape[0] <= last:
+            more = _powers(disc.Phi.T, ells[-1], last + 2 - ells.shape[0])[1:]
+            picked = more @ disc.drift + disc.input_supports(more)
+            tail = ells[-1:] @ disc.drift + disc.input_supports(ells[-1:])
+            before = np.concatenate([before, before[-1] + np.cumsum(
+                np.concatenate([tail, picked[:-1]]))])
+            ells = np.vstack([ells, more])
+        if len(self._cache) >= 8:
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[key] = (ells, before)
+        return ells, before
+
+    def supports(self, direction: np.ndarray, sets: np.ndarray) -> np.ndarray:
+        """An upper bound of d.x(t) over the time of each set index in ``sets``."""
+        d = np.asarray(direction, dtype=float)
+        sets = np.asarray(sets, dtype=int)
+        out = np.full(sets.size, np.inf)
+        for p, (disc, count) in enumerate(self.parts):
+            local = sets - self.first[p]
+            inside = np.flatnonzero((local >= 0) & (local < count))
+            if inside.size:
+                j = local[inside]
+                ells, before = self._along(d, p, int(j.max()) + 1)
+                now, moved = ells[j], ells[j + 1]
+                both = np.vstack([now, moved])
+                at = self._members(both @ self.flows[p]) + self._inputs_before(p, both)
+                hull_input = now @ disc.drift + disc.delta * _supports(disc.U0, now)
+                out[inside] = (np.maximum(at[:j.size], at[j.size:] + hull_input)
+                               + now @ disc.first_centre + np.abs(now) @ disc.first
+                               + before[j])
+        return out

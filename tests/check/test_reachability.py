@@ -123,23 +123,22 @@ def test_a_row_required_in_some_modes_only(tmp_path):
 
 
 def test_mission_is_unknown_with_the_reason(specs_dir):
-    """The small-angle model's sets pass the pitch limit in Emergency, right after a
-    Fault (its start set is the interval hull of the whole mission's states), so for
-    `attitude` the enclosure's rounds are not run, and the message says where. For
-    `flapping` they stay below the limits (the lead-in of each visit), the rounds run,
-    and they do not close: the heading is not held, and the message names it."""
+    """The small-angle model's sets stay below the attitude and flapping limits (the
+    lead-in of each visit; in Emergency, which every task enters on a Fault, the
+    bounds of the union of the entering sets rather than their interval hull), so
+    the enclosure's rounds run for both, and they do not close: the heading is not
+    held, and the message names it."""
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
-    attitude, flapping = found["attitude"], found["flapping"]
-    assert attitude.verdict is Verdict.UNKNOWN
-    assert "small-angle model's sets already pass" in attitude.message
-    assert "(Emergency_s, Emergency_p, vc)" in attitude.message
-    rows = attitude.certificate["small_angle_model"]["constraints"]   # labelled as such
-    assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) > 0
-    assert flapping.verdict is Verdict.UNKNOWN
-    assert "did not close" in flapping.message and "x_out[3]" in flapping.message
-    assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in flapping.message
-    rows = flapping.certificate["small_angle_model"]["constraints"]
-    assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) < 0
+    for name in ("attitude", "flapping"):
+        result = found[name]
+        assert result.verdict is Verdict.UNKNOWN
+        assert "did not close" in result.message and "x_out[3]" in result.message
+        assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in result.message
+        rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
+        assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) < 0
+    worst = max(found["attitude"].certificate["small_angle_model"]["constraints"],
+                key=lambda r: r["bound"])
+    assert worst["bound"] < 0.42     # 0.540 rad from the interval hull of the starts
 
 
 GROWING = """\

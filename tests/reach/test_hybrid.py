@@ -156,3 +156,70 @@ def test_a_stiff_visit_starts_with_a_lead_in():
                 k = min(int(np.searchsorted(starts, t, side="right")) - 1, len(starts) - 1)
                 assert piece.sets[k].contains(sol.sol(t), tol=1e-9), (t, k)
             x = sol.y[:, -1]
+
+
+# a task that turns the state around the unit circle (period 4 s), and an unguarded edge
+# (a Fault) to a stiff stable focus under a small disturbance: the target is entered
+# from every set of the circle, and their interval hull is the square [-1, 1]^2
+TURN = 2 * np.pi / 4
+FOCUS = np.array([[-20.0, 20.0], [-20.0, -20.0]])    # delta rho(|A|) = 2: a lead-in
+FAULT = (
+    [LinearMode("task", np.array([[0.0, TURN], [-TURN, 0.0]]), Point([0.0, 0.0])),
+     LinearMode("safe", FOCUS, Box([-0.1, -0.1], [0.1, 0.1]))],
+    [LinearEdge("task", "safe", (), np.eye(2), np.zeros(2))],
+)
+DIAGONAL = np.array([1.0, 1.0]) / np.sqrt(2)
+
+
+def test_a_joined_start_is_bounded_by_the_union_of_its_sets():
+    """Along the diagonal the circle reaches 1 and the square sqrt(2): the target's
+    bound is the union's (about 1, plus the disturbance), not the hull's, and it
+    holds every simulated run (random start, random fault time, random
+    piecewise-constant disturbance)."""
+    modes, edges = FAULT
+    start = Box([0.98, -0.02], [1.02, 0.02])
+    result = reach_hybrid(modes, edges, [("task", start)], 4.0, 0.05)
+    safe = next(p for p in result.pieces if p.mode == "safe")
+    assert safe.joined is not None
+    hull_bound = max(z.support_function(DIAGONAL) for z in safe.sets)
+    bound = result.bound(DIAGONAL, mode="safe")
+    assert hull_bound > 1.4 and 1.02 <= bound < 1.1
+    rng = np.random.default_rng(7)
+    for _run in range(20):
+        fault = rng.uniform(0, 3.5)
+        x = solve_ivp(lambda _t, y: modes[0].A @ y, (0, fault), rng.uniform(start.low,
+                      start.high), rtol=1e-10, atol=1e-12).y[:, -1]
+        for t0 in np.arange(fault, 4.0, 0.02):
+            w = rng.uniform(-0.1, 0.1, size=2)
+            sol = solve_ivp(lambda _t, y, w=w: FOCUS @ y + w, (t0, t0 + 0.02), x,
+                            dense_output=True, rtol=1e-10, atol=1e-12)
+            for t in np.linspace(t0, t0 + 0.02, 5):
+                assert DIAGONAL @ sol.sol(t) <= bound + 1e-9
+            x = sol.y[:, -1]
+
+
+def test_the_union_flowpipe_holds_each_members_trajectory_in_dense_time():
+    """Members that are points, no disturbance: the union's bound of each set is at
+    least the largest d.x(t) of the members' exact trajectories over the set's time
+    (a fine grid of exact matrix exponentials), and close to it, in the lead-in's
+    sub-steps and after them."""
+    from scipy.linalg import expm
+
+    from hhv.reach.hybrid import _flowpipe
+
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-1, 1, size=(30, 2))
+    members = [Zonotope(p, np.zeros((2, 0))) for p in points]
+    cover = Zonotope(np.zeros(2), np.eye(2))
+    sets, spans, _end, parts = _flowpipe(FOCUS, cover, Zonotope(np.zeros(2), np.zeros((2, 0))),
+                                         0.05, 10, 4.0)
+    assert len(parts) == 2 and spans is not None
+    from hhv.reach.linear import UnionFlowpipe, reduce_members
+
+    union = UnionFlowpipe(reduce_members(members), parts)
+    for d in (DIAGONAL, np.array([1.0, 0.0]), np.array([-0.3, 1.0])):
+        bounds = union.supports(d, np.arange(len(sets)))
+        for k in range(len(sets)):
+            times = np.linspace(spans[k], spans[k + 1], 41)
+            true = max(float((d @ expm(FOCUS * t) @ points.T).max()) for t in times)
+            assert true - 1e-9 <= bounds[k] <= true + 0.05 * np.abs(d).sum()
