@@ -296,7 +296,7 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
         start = (joined[0][1] if len(joined) == 1
                  else to_zonotope(_hull([p[1] for p in joined])))
         members = (joined[0][6] if len(joined) == 1 else
-                   [m for p in joined for m in (p[6] or reduce_members([p[1]]))])
+                   [m for p in joined for m in (p[6] or [([p[1]], None, None)])])
         low, high = min(p[2] for p in joined), max(p[3] for p in joined)
         jumps = max(p[4] for p in joined)
         piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
@@ -343,9 +343,10 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
            horizon: float, delta: float, order: float, edges: list[LinearEdge],
            max_jumps: int, members: list | None = None):
     """One visit: its piece, the starts it gives in other modes, and a reason if the
-    jump bound cut it short. ``members``: the sets whose hull is ``start``
-    (:func:`hhv.reach.linear.reduce_members`), for the union flowpipe of the piece's
-    bounds."""
+    jump bound cut it short. ``members``: the sets whose hull is ``start``, as
+    (sets, M, c) with the reset x := M x + c that maps them (None: none), for the
+    union flowpipe of the piece's bounds (the sets themselves: the source's, not
+    copies, until the target is computed)."""
     U = to_zonotope(mode.U)
     clocks, others = [], []
     for a, b in mode.invariant:
@@ -387,7 +388,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         piece = Piece(mode.name, kept, step, low, high, jumps, contact,
                       spans=None if spans is None else spans[:len(kept) + 1])
         if members is not None:
-            piece.joined = UnionFlowpipe(members, parts)
+            piece.joined = UnionFlowpipe(
+                [block for sets, M, c in members for block in reduce_members(sets, M, c)],
+                parts)
         end = end if len(kept) == len(sets) else None
     if ended:
         piece.end = end
@@ -427,7 +430,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         after = to_zonotope(_hull(regions) if len(regions) > 1 else regions[0])
         after = after.linear_map(edge.M)
         after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
-        images = (reduce_members(regions, edge.M, np.asarray(edge.c, dtype=float))
+        images = ([(regions, edge.M, np.asarray(edge.c, dtype=float))]
                   if len(regions) > 1 else None)
         if first < horizon:
             out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low),

@@ -546,13 +546,16 @@ class UnionFlowpipe:
                  parts: list[tuple[Discretisation, int]]):
         width = max(G.shape[2] for _c, G in members)
         self.centres = np.vstack([c for c, _G in members])                  # K x n
+        self.radii = np.vstack([np.abs(G).sum(axis=2) for _c, G in members])   # K x n
         n = self.centres.shape[1]
-        self.G = np.zeros((self.centres.shape[0], n, width))               # K x n x m
-        first = 0
-        for _c, G in members:
-            self.G[first:first + G.shape[0], :, :G.shape[2]] = G
-            first += G.shape[0]
-        self.radii = np.abs(self.G).sum(axis=2)                             # K x n
+        if len(members) == 1:
+            self.G = members[0][1]                                          # K x n x m
+        else:
+            self.G = np.zeros((self.centres.shape[0], n, width))
+            first = 0
+            for _c, G in members:
+                self.G[first:first + G.shape[0], :, :G.shape[2]] = G
+                first += G.shape[0]
         self.parts = parts
         self.first = np.cumsum([0] + [count for _disc, count in self.parts])
         self._cache: dict = {}
