@@ -195,9 +195,10 @@ def _peak(piece: Piece, d: np.ndarray, keep: np.ndarray, values: np.ndarray,
     supports), and the set where it is; with a joined start, each set's bound is the
     smaller of its support and the union flowpipe's, taken in the order of the
     supports until no set left can beat the best so far (nor ``floor``)."""
-    order = np.argsort(-values, kind="stable")
     if piece.joined is None:
-        return float(values[order[0]]), int(keep[order[0]])
+        top = int(values.argmax())                            # the first largest
+        return float(values[top]), int(keep[top])
+    order = np.argsort(-values, kind="stable")
     peak, where = -math.inf, int(keep[order[0]])
     for i in range(0, order.size, _BATCH):
         batch = order[i:i + _BATCH]
@@ -389,7 +390,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
                       spans=None if spans is None else spans[:len(kept) + 1])
         if members is not None:
             piece.joined = UnionFlowpipe(
-                [block for sets, M, c in members for block in reduce_members(sets, M, c)],
+                [block for group, M, c in members for block in reduce_members(group, M, c)],
                 parts)
         end = end if len(kept) == len(sets) else None
     if ended:
