@@ -206,6 +206,7 @@ def test_the_union_flowpipe_holds_each_members_trajectory_in_dense_time():
     from scipy.linalg import expm
 
     from hhv.reach.hybrid import _flowpipe
+    from hhv.reach.linear import UnionFlowpipe, reduce_members
 
     rng = np.random.default_rng(5)
     points = rng.uniform(-1, 1, size=(30, 2))
@@ -214,8 +215,6 @@ def test_the_union_flowpipe_holds_each_members_trajectory_in_dense_time():
     sets, spans, _end, parts = _flowpipe(FOCUS, cover, Zonotope(np.zeros(2), np.zeros((2, 0))),
                                          0.05, 10, 4.0)
     assert len(parts) == 2 and spans is not None
-    from hhv.reach.linear import UnionFlowpipe, reduce_members
-
     union = UnionFlowpipe(reduce_members(members), parts)
     for d in (DIAGONAL, np.array([1.0, 0.0]), np.array([-0.3, 1.0])):
         bounds = union.supports(d, np.arange(len(sets)))
