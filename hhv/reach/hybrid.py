@@ -67,7 +67,7 @@ import networkx as nx
 import numpy as np
 
 from hhv.reach.linear import UnionFlowpipe, reach_zonotope, reduce_members, spectral_radius
-from hhv.sets import Box, ConvexSet, Zonotope, to_zonotope
+from hhv.sets import Box, ConvexSet, Zonotope, intersect_each, to_zonotope
 
 _TIME_TOL = 1e-9   # s, relative to max(1, t): instants closer than this are one
 START_ORDER = 4.0  # generators per dimension of a visit's start set (Girard reduction)
@@ -231,8 +231,13 @@ def _rows(halfspaces, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _cut(region: Zonotope, rows) -> Zonotope | None:
     """The zonotope cut by the half-spaces ``rows`` (:func:`_rows`); None if they
     exclude it, the same object when it crosses none."""
+    return _cuts([region], rows)[0]
+
+
+def _cuts(regions: list[Zonotope], rows) -> list[Zonotope | None]:
+    """:func:`_cut` of each region, computed together (:func:`intersect_each`)."""
     H, b = rows
-    return region.intersect_halfspaces(H, b) if b.size else region
+    return intersect_each(regions, H, b) if b.size else list(regions)
 
 
 def _clock(a, A: np.ndarray, start: Zonotope, U: Zonotope) -> tuple[float, float] | None:
@@ -379,9 +384,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, order)
         kept: list[Zonotope] = []
         contact = None
-        for region in sets:
-            cut = _cut(region, invariant)   # None when wholly outside: all have left
-            if cut is None:
+        for region, cut in zip(sets, _cuts(sets, invariant)):
+            if cut is None:             # wholly outside: every run has left
                 break
             if cut is not region and contact is None:
                 contact = len(kept)
@@ -417,9 +421,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
             regions, first, last = [region], low + duration, high + duration
         else:
             guard = _rows(edge.guard, n)
-            hits = [(k, g) for k, g in ((k, _cut(region, guard))
-                                        for k, region in enumerate(piece.sets))
-                    if g is not None]
+            hits = [(k, g) for k, g in enumerate(_cuts(piece.sets, guard)) if g is not None]
             if not hits:
                 continue
             regions = [g for _k, g in hits]

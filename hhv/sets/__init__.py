@@ -16,8 +16,9 @@ from hhv.sets.basic import (
     Point,
     Polyhedron,
     Zonotope,
+    intersect_each,
     to_zonotope,
 )
 
 __all__ = ["Box", "ConvexSet", "Ellipsoid", "HalfSpace", "Point", "Polyhedron", "Zonotope",
-           "to_zonotope"]
+           "intersect_each", "to_zonotope"]

@@ -183,35 +183,57 @@ class Zonotope(ConvexSet):
 
     def intersect_halfspaces(self, H: np.ndarray, b: np.ndarray) -> "Zonotope | None":
         """An enclosing zonotope of {x in Z : H x <= b}, or None when it is empty; the
-        same object when Z lies inside every half-space.
+        same object when Z lies inside every half-space (:func:`intersect_each`)."""
+        return intersect_each([self], H, b)[0]
 
-        In the generator space, h_i.x = h_i.c + sum_j w_ij xi_j with xi in [-1, 1]^m.
-        Each row that Z crosses narrows the interval of every xi_j (interval
-        propagation: w_ij xi_j <= b_i - h_i.c - sum_{k != j} min w_ik xi_k, exact for
-        one row), one row after the other on the narrowed box; the zonotope over the
-        final box contains every point of the intersection.
-        """
-        W = H @ self.G
-        centre = H @ self.c
-        spread = np.abs(W).sum(axis=1)
-        if np.any(centre - spread > b):
-            return None
-        crossing = np.flatnonzero(centre + spread > b)
-        if not crossing.size:
-            return self
-        low, high = -np.ones(W.shape[1]), np.ones(W.shape[1])
-        for i in crossing:
-            w = W[i]
-            least = np.minimum(w * low, w * high)        # each term's least value
-            slack = b[i] - centre[i] - least.sum()       # b - min of h_i.x over the box
-            if slack < 0:
-                return None
+
+def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
+                   ) -> list[Zonotope | None]:
+    """For each zonotope Z, an enclosing zonotope of {x in Z : H x <= b}, or None when
+    that is empty; Z itself when it lies inside every half-space.
+
+    In the generator space, h_i.x = h_i.c + sum_j w_ij xi_j with xi in [-1, 1]^m.
+    Each row that Z crosses narrows the interval of every xi_j (interval
+    propagation: w_ij xi_j <= b_i - h_i.c - sum_{k != j} min w_ik xi_k, exact for
+    one row), one row after the other on the narrowed box; the zonotope over the
+    final box contains every point of the intersection. The zonotopes with the same
+    number of generators are narrowed together, as one array.
+    """
+    H, b = np.atleast_2d(np.asarray(H, dtype=float)), np.asarray(b, dtype=float).reshape(-1)
+    found: list[Zonotope | None] = list(zonotopes)
+    groups: dict[int, list[int]] = {}
+    for k, z in enumerate(zonotopes):
+        groups.setdefault(z.G.shape[1], []).append(k)
+    for members in groups.values():
+        c = np.array([zonotopes[k].c for k in members])             # (K, n)
+        G = np.array([zonotopes[k].G for k in members])             # (K, n, m)
+        W = np.matmul(H, G)                                         # (K, rows, m)
+        centre = c @ H.T                                            # (K, rows)
+        spread = np.abs(W).sum(axis=2)
+        empty = np.any(centre - spread > b, axis=1)
+        crossing = (centre + spread > b) & ~empty[:, None]
+        low, high = -np.ones(W.shape[::2]), np.ones(W.shape[::2])   # (K, m)
+        for i in np.flatnonzero(crossing.any(axis=0)):
+            active = crossing[:, i] & ~empty
+            w = W[:, i]
+            least = np.minimum(w * low, w * high)                   # each term's least value
+            slack = b[i] - centre[:, i] - least.sum(axis=1)         # b - min of h_i.x
+            empty |= active & (slack < 0)
+            active &= slack >= 0
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-                bound = (slack + least) / w              # xi_j's far end (tiny w: free)
-            high = np.where(w > 0, np.minimum(high, bound), high)
-            low = np.where(w < 0, np.maximum(low, bound), low)
-        middle, radius = (low + high) / 2, (high - low) / 2
-        return Zonotope.trusted(self.c + self.G @ middle, self.G * radius)
+                bound = (slack[:, None] + least) / w                # xi_j's far end
+            high = np.where(active[:, None] & (w > 0), np.minimum(high, bound), high)
+            low = np.where(active[:, None] & (w < 0), np.maximum(low, bound), low)
+        narrowed = np.flatnonzero(crossing.any(axis=1) & ~empty)
+        middle = (low[narrowed] + high[narrowed]) / 2
+        radius = (high[narrowed] - low[narrowed]) / 2
+        centres = c[narrowed] + np.matmul(G[narrowed], middle[:, :, None])[:, :, 0]
+        generators = G[narrowed] * radius[:, None, :]
+        for j, k in enumerate(narrowed):
+            found[members[k]] = Zonotope.trusted(centres[j], generators[j])
+        for k in np.flatnonzero(empty):
+            found[members[k]] = None
+    return found
 
 
 class Point(Zonotope):

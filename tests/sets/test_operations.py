@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from hhv.sets import Box, Ellipsoid, HalfSpace, Point, Polyhedron, Zonotope
+from hhv.sets import Box, Ellipsoid, HalfSpace, Point, Polyhedron, Zonotope, intersect_each
 
 
 def test_by_hand():
@@ -75,6 +75,33 @@ def test_halfspace_cut_encloses_the_intersection(drawn, seed):
         return
     for x in inside[:40]:
         assert cut.contains(x, tol=1e-7)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_cut_of_many_sets_together_encloses_each_intersection(seed):
+    # sets of 1 to 5 generators, cut together by three rows: each cut holds its own
+    # set's sampled points of the intersection, and each None is empty by LP
+    rng = np.random.default_rng(seed)
+    sets = [Zonotope(rng.normal(size=3), rng.normal(size=(3, rng.integers(1, 6))))
+            for _ in range(12)]
+    H = rng.normal(size=(3, 3))
+    b = H @ sets[0].c + rng.normal(size=3)
+    for Z, cut in zip(sets, intersect_each(sets, H, b)):
+        xi = rng.uniform(-1, 1, size=(400, Z.G.shape[1]))
+        points = Z.c + xi @ Z.G.T
+        inside = points[np.all(points @ H.T <= b, axis=1)]
+        if cut is None:
+            m = Z.G.shape[1]
+            result = linprog(np.zeros(m), A_ub=H @ Z.G, b_ub=b - H @ Z.c,
+                             bounds=[(-1, 1)] * m, method="highs")
+            assert result.status == 2           # infeasible: no point of Z meets H x <= b
+            assert inside.size == 0
+            continue
+        if np.all(Z.c @ H.T + np.abs(H @ Z.G).sum(axis=1) <= b):
+            assert cut is Z                     # inside every row: the set itself
+        for x in inside[:30]:
+            assert cut.contains(x, tol=1e-7)
 
 
 @settings(max_examples=100, deadline=None)
