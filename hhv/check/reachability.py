@@ -687,9 +687,10 @@ def check_always(model: Model, prop: Property) -> Result:
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
                        f"the enclosure of the nonlinear terms did not close in {rounds} "
-                       f"assume-guarantee rounds: {why}. Smaller angle ranges (a smaller "
-                       "disturbance bound, or a heading hold) would help; no simulated "
-                       "witness of a violation was found", certificate=small_angle)
+                       f"assume-guarantee rounds: {why}. The remainder is bounded over "
+                       "these ranges: smaller ones (smaller disturbance bounds or initial "
+                       "sets) shrink it; no simulated witness of a violation was found",
+                       certificate=small_angle)
     certificate = _certificate(flowpipe, step, rounds, report)
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",

@@ -271,6 +271,59 @@ def _hull(regions: list[ConvexSet]) -> Box:
     return Box(low, high)
 
 
+def _enclosure(regions: list[Zonotope], normals: list[np.ndarray], rows: list
+               ) -> Zonotope | None:
+    """One parallelotope that contains the states of the regions where a guard was met,
+    or None when none can be there: the smaller in volume of two boxes,
+
+    - the interval hull, and
+    - the hull in an orthonormal basis whose first axes span the guard's
+      state-dependent rows (``normals``), the rest the coordinate axes
+      orthogonalised against them: tight across a tilted guard, where the axis box
+      of a thin slanted band is wide;
+
+    each clipped by the half-spaces a.x <= b of ``rows`` (the guard's and the source
+    mode's invariant: every such state meets them) whose normal is one of its axes,
+    which is the box's exact intersection with them. The regions are cut sets, which
+    can reach past the guard (the cut narrows each generator's interval separately);
+    the clip keeps a start set from reaching into the next guard at once. (CORA's
+    calcBasis offers the axis box, a PCA basis and one along the flow, and may keep
+    several enclosures as a zonotope bundle: Althoff, Stursberg and Buss, CDC 2011.)"""
+    n = regions[0].dim
+    bases = [np.eye(n)]
+    if normals:
+        Q, _r = np.linalg.qr(np.hstack([np.array(normals, dtype=float).reshape(-1, n).T,
+                                        np.eye(n)]))
+        bases.append(Q)
+    best = None
+    for Q in bases:
+        both = np.max(supports(np.vstack([Q.T, -Q.T]), regions), axis=0)
+        high, low = both[:n], -both[n:]
+        for a, b in rows:
+            a = np.asarray(a, dtype=float)
+            along = Q.T @ a
+            axis = int(np.argmax(np.abs(along)))
+            scale = float(np.linalg.norm(a))
+            if scale == 0 or abs(abs(along[axis]) - scale) > 1e-12 * scale:
+                continue                  # not along an axis of this basis
+            limit = b / along[axis]       # a.x <= b is y_axis <= limit (or >= if < 0)
+            if along[axis] > 0:
+                high[axis] = min(high[axis], limit)
+            else:
+                low[axis] = max(low[axis], limit)
+        slack = 1e-9 * (1.0 + np.abs(high) + np.abs(low))
+        if np.any(low > high + slack):
+            return None                   # no state of the regions meets every row
+        low, high = np.minimum(low, high), np.maximum(low, high)   # apart by rounding
+        # an orthonormal Q is orthonormal to rounding: widen by 1e-9 of the scale so
+        # that the box holds Q'x for every x it must contain
+        radius = (high - low) / 2 + (slack if Q is not bases[0] else 0.0)
+        volume = float(np.sum(np.log(radius + np.finfo(float).tiny)))
+        if best is None or volume < best[0]:
+            best = (volume, Zonotope(Q @ ((high + low) / 2), Q * radius))
+    return best[1]
+
+
 def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
     """A topological rank of each mode's strongly connected component."""
     graph = nx.DiGraph()
@@ -430,7 +483,13 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
             reason = (f"the jump bound {max_jumps} stopped the search in mode {mode.name} "
                       f"at t >= {first:.4g} s")
             continue
-        after = to_zonotope(_hull(regions) if len(regions) > 1 else regions[0])
+        if len(regions) > 1:
+            after = _enclosure(regions, [a for a, _b, _c in others],
+                               list(edge.guard) + list(mode.invariant))
+            if after is None:
+                continue
+        else:
+            after = regions[0]
         after = after.linear_map(edge.M)
         after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
         images = ([(regions, edge.M, np.asarray(edge.c, dtype=float))]

@@ -590,3 +590,50 @@ property region on S: never P.x.p > {low[0]:.6f} and P.x.p < {high[0]:.6f}
 def _expm_apply(A, x0, t):
     from scipy.linalg import expm
     return expm(A * t) @ x0
+
+
+def test_always_is_never_proved_when_a_simulated_switching_run_breaks_it(tmp_path,
+                                                                        switching):
+    """Random planar states that switch between two flows at any time inside guard
+    windows, with a reset on one edge and the invariants that end each mode, and a
+    random linear function with a limit near the simulated runs' largest value: every
+    complete bound is at or above every run; whenever a run breaks the limit, `always`
+    is not proved; a margin is at most the runs' room below the limit; every witness
+    of a violation replays in an independent simulation (its jumps allowed where they
+    are taken, the invariants kept on the way, the limit reached). The last five are 60
+    times faster over a horizon 60 times shorter: stiff at the step, so that their
+    visits start with the lead-in."""
+    rng = np.random.default_rng(7)
+    verdicts = {verdict: 0 for verdict in Verdict}
+    bounded = 0
+    for trial, speed in enumerate([1.0] * 15 + [60.0] * 5):
+        system = switching(rng, speed=speed)
+        horizon = 3.0 / speed
+        angle = rng.uniform(0, 2 * np.pi)
+        a = np.array([np.cos(angle), np.sin(angle)])
+        values = np.concatenate([a @ y for y in system.runs(rng, horizon)])
+        top, spread = float(values.max()), float(values.max() - values.min())
+        limit = top + spread * rng.uniform(-0.05, 0.4)
+        path = tmp_path / f"s{trial}.hhv"
+        path.write_text(system.spec() + f"""\
+property bound on S: always {a[0]:.9f} * P.x.p + {a[1]:.9f} * P.x.q < {limit:.9f}
+    with {{ horizon = {horizon:.9f} [s]; step = 0.01 [s]; }};
+""")
+        (result,) = check_file(path)
+        verdicts[result.verdict] += 1
+        certificate = result.certificate or {}
+        if certificate.get("complete") and certificate["constraints"][0]["bound"] is not None:
+            bounded += 1
+            assert certificate["constraints"][0]["bound"] >= top - 1e-9, (trial, top)
+        if top >= limit:
+            assert result.verdict is not Verdict.PROVED, (trial, result.message)
+        if result.verdict is Verdict.PROVED:
+            assert 0 < result.margin <= limit - top + 1e-9, (trial, result.margin)
+        if result.verdict is Verdict.VIOLATED:
+            x = system.replay(result.witness)
+            assert a @ x >= limit - 1e-6, (trial, float(a @ x), limit)
+    # every kind of case was drawn: with this seed 9 proved (3 of them stiff), 2 violated,
+    # 9 unknown, and 16 complete bounds (of the first 15: 6 proved and 13 complete bounds;
+    # 2 and 6 with the interval hull as the only start set)
+    assert verdicts[Verdict.PROVED] >= 6 and verdicts[Verdict.VIOLATED] >= 2, verdicts
+    assert bounded >= 12, bounded

@@ -129,6 +129,33 @@ def test_cut_keeps_every_point_of_the_intersection():
     assert _cut(Zonotope(np.zeros(2), np.eye(2)), _rows([(a, -3.0)], 2)) is None
 
 
+def test_a_tilted_guard_is_met_by_a_tight_start_set():
+    """Sets along a band tilted by 30 degrees, each reaching a little past both sides of
+    it, meet the guard g.x >= 0.9 of a mode whose invariant is g.x <= 1: the start set
+    of the next mode holds every point of the sets that meets both rows, spans the band
+    along g (0.1, not the sets' 0.24), and is smaller than the interval hull; rows that
+    no point meets give no start."""
+    from hhv.reach.hybrid import _enclosure, _hull
+
+    rng = np.random.default_rng(8)
+    g = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6)])
+    along = np.array([-g[1], g[0]])
+    regions = [Zonotope(0.95 * g + s * along, np.column_stack([0.12 * g, 0.05 * along,
+                                                                0.02 * rng.normal(size=2)]))
+               for s in np.linspace(-1, 1, 9)]
+    rows = [(-g, -0.9), (g, 1.0)]
+    start = _enclosure(regions, [-g], rows)
+    for Z in regions:
+        points = Z.c[:, None] + Z.G @ rng.uniform(-1, 1, size=(Z.G.shape[1], 300))
+        meets = np.all([a @ points <= b for a, b in rows], axis=0)
+        for x in points[:, meets].T:
+            assert start.contains(x, tol=1e-9)
+    assert start.support_function(g) + start.support_function(-g) <= 0.1 + 1e-6
+    hull = _hull(regions)
+    assert 4 * abs(np.linalg.det(start.G)) < np.prod(hull.high - hull.low) / 2   # areas
+    assert _enclosure(regions, [-g], [(-g, -1.2), (g, 1.0)]) is None
+
+
 def test_a_stiff_visit_starts_with_a_lead_in():
     """x1' = -100 (x1 - x2) + u follows x2 in [0.9, 1.1] within a few hundredths of a
     second; x3 is a slow filter of x1. At a step of 0.05 s (delta rho(|A|) = 5) the
