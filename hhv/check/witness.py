@@ -176,10 +176,11 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
                 break
     if status != "found":
         return None
-    (time_s, value, mode_name), segments, times = run
+    (time_s, value, mode_name, visit), segments, times = run
     return {"kind": "simulated run", "constraint": row.text, "mode": mode_name,
             "time_s": time_s, "value": value, "limit": limit,
-            "run": [{"mode": v.mode, "from_s": t} for v, t in zip(chain, times)],
+            "run": [{"mode": v.mode, "from_s": t}           # up to the violation's visit
+                    for v, t in zip(chain[:visit + 1], times[:visit + 1])],
             "initial_state": x0.tolist(),
             "state_layout": [[name, dim] for name, dim in layout["states"]],
             "disturbance": [{"from_s": float(t), "xi": xi.tolist()} for t, xi in segments],
@@ -200,8 +201,8 @@ def _chain(piece) -> list:
 def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None):
     """Simulate the path under ``plan`` (per visit, cells (from, to, xi)).
 
-    Returns ("found", ((time, value, mode), disturbance segments, entry times)) at
-    the first instant past the row's limit in a mode where it applies,
+    Returns ("found", ((time, value, mode, visit index), disturbance segments, entry
+    times)) at the first instant past the row's limit in a mode where it applies,
     ("blocked", None) when an invariant or a guard
     fails before it (not a run of the model), or ("none", None) when the run stays
     below the limit. With ``samples`` (per visit, planned times), the states over
@@ -256,7 +257,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 if samples is None:
                     return "blocked", None
             if t_hit is not None and not blocked:
-                crossing = (t_hit, float(a @ sol.sol(t_hit)), mode.name)
+                crossing = (t_hit, float(a @ sol.sol(t_hit)), mode.name, j)
                 return "found", (crossing, segments, times)
             x, t = sol.y[:, -1], s1
         if j + 1 < len(path):

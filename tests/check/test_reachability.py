@@ -637,3 +637,43 @@ property bound on S: always {a[0]:.9f} * P.x.p + {a[1]:.9f} * P.x.q < {limit:.9f
     # 2 and 6 with the interval hull as the only start set)
     assert verdicts[Verdict.PROVED] >= 6 and verdicts[Verdict.VIOLATED] >= 2, verdicts
     assert bounded >= 12, bounded
+
+
+def test_never_is_never_proved_when_a_simulated_switching_run_enters_the_region(
+        tmp_path, switching):
+    """The switching systems of the test above, with a small box near a simulated run:
+    whenever a run enters the box, `never` is not proved; a margin is at most the runs'
+    closest approach (in the box's rows, which have unit coefficients); a witness
+    replays into the box in the test's own simulation."""
+    rng = np.random.default_rng(12)
+    verdicts = {verdict: 0 for verdict in Verdict}
+    entered = 0
+    for trial in range(12):
+        system = switching(rng)
+        runs = list(system.runs(rng, 3.0))
+        near = runs[0][:, rng.integers(runs[0].shape[1])]
+        centre = near + rng.normal(scale=0.3, size=2)
+        half = rng.uniform(0.03, 0.1, size=2)
+        low, high = centre - half, centre + half
+        path = tmp_path / f"n{trial}.hhv"
+        path.write_text(system.spec() + f"""\
+property region on S: never P.x.p > {low[0]:.9f} and P.x.p < {high[0]:.9f}
+    and P.x.q > {low[1]:.9f} and P.x.q < {high[1]:.9f}
+    with {{ horizon = 3 [s]; step = 0.01 [s]; }};
+""")
+        (result,) = check_file(path)
+        verdicts[result.verdict] += 1
+        closest = min(float(np.maximum(low[:, None] - y, y - high[:, None]).max(axis=0).min())
+                      for y in runs)
+        if closest < 0:               # a run went inside
+            entered += 1
+            assert result.verdict is not Verdict.PROVED, (trial, result.message)
+        if result.verdict is Verdict.PROVED:
+            assert 0 < result.margin <= closest + 1e-9, (trial, result.margin, closest)
+        if result.verdict is Verdict.VIOLATED:
+            x = system.replay(result.witness)
+            assert np.all(x >= low - 1e-6) and np.all(x <= high + 1e-6), (trial, x)
+    # every kind of case was drawn: with this seed 2 proved, 6 violated, 4 unknown, and 8
+    # regions that a run entered (a witness once listed a jump planned after the
+    # violation, which no run had taken: the run now ends with the violation's visit)
+    assert verdicts[Verdict.PROVED] >= 2 and verdicts[Verdict.VIOLATED] >= 4, verdicts
