@@ -187,6 +187,10 @@ class Zonotope(ConvexSet):
         return intersect_each([self], H, b)[0]
 
 
+CUT_BATCH = 128
+"""Zonotopes narrowed together by :func:`intersect_each`."""
+
+
 def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
                    ) -> list[Zonotope | None]:
     """For each zonotope Z, an enclosing zonotope of {x in Z : H x <= b}, or None when
@@ -197,14 +201,17 @@ def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
     propagation: w_ij xi_j <= b_i - h_i.c - sum_{k != j} min w_ik xi_k, exact for
     one row), one row after the other on the narrowed box; the zonotope over the
     final box contains every point of the intersection. The zonotopes with the same
-    number of generators are narrowed together, as one array.
+    number of generators are narrowed together, as one array of at most CUT_BATCH of
+    them (a visit's sets can be hundreds of MB: one copy at a time would double that).
     """
     H, b = np.atleast_2d(np.asarray(H, dtype=float)), np.asarray(b, dtype=float).reshape(-1)
     found: list[Zonotope | None] = list(zonotopes)
     groups: dict[int, list[int]] = {}
     for k, z in enumerate(zonotopes):
         groups.setdefault(z.G.shape[1], []).append(k)
-    for members in groups.values():
+    batches = [group[i:i + CUT_BATCH] for group in groups.values()
+               for i in range(0, len(group), CUT_BATCH)]
+    for members in batches:
         c = np.array([zonotopes[k].c for k in members])             # (K, n)
         G = np.array([zonotopes[k].G for k in members])             # (K, n, m)
         W = np.matmul(H, G)                                         # (K, rows, m)
