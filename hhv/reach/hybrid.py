@@ -299,6 +299,7 @@ def _enclosure(regions: list[Zonotope], normals: list[np.ndarray], rows: list
     for Q in bases:
         both = np.max(supports(np.vstack([Q.T, -Q.T]), regions), axis=0)
         high, low = both[:n], -both[n:]
+        reach = float(np.max(np.abs(both)))
         for a, b in rows:
             a = np.asarray(a, dtype=float)
             along = Q.T @ a
@@ -307,10 +308,13 @@ def _enclosure(regions: list[Zonotope], normals: list[np.ndarray], rows: list
             if scale == 0 or abs(abs(along[axis]) - scale) > 1e-12 * scale:
                 continue                  # not along an axis of this basis
             limit = b / along[axis]       # a.x <= b is y_axis <= limit (or >= if < 0)
+            # outwards by more than the rounding of the division and of the other
+            # axes' 1e-12 parts of a, so that no state on the row's boundary is cut
+            tol = 1e-9 * (1.0 + abs(limit) + reach)
             if along[axis] > 0:
-                high[axis] = min(high[axis], limit)
+                high[axis] = min(high[axis], limit + tol)
             else:
-                low[axis] = max(low[axis], limit)
+                low[axis] = max(low[axis], limit - tol)
         slack = 1e-9 * (1.0 + np.abs(high) + np.abs(low))
         if np.any(low > high + slack):
             return None                   # no state of the regions meets every row

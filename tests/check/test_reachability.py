@@ -568,14 +568,9 @@ def test_never_is_never_proved_when_a_simulation_enters_the_region(tmp_path, pla
         half = rng.uniform(0.03, 0.1, size=2)
         low, high = centre - half, centre + half
         path = tmp_path / f"r{trial}.hhv"
-        path.write_text(system.spec() + f"""\
-property region on S: never P.x.p > {low[0]:.6f} and P.x.p < {high[0]:.6f}
-    and P.x.q > {low[1]:.6f} and P.x.q < {high[1]:.6f}
-    with {{ horizon = 3 [s]; step = 0.01 [s]; }};
-""")
+        path.write_text(system.spec() + _never_box(low, high, digits=6))
         (result,) = check_file(path)
-        closest = min(float(np.maximum(low[:, None] - y, y - high[:, None]).max(axis=0).min())
-                      for y in system.runs(rng, 3.0))
+        closest = _closest_approach(low, high, system.runs(rng, 3.0))
         if closest < 0:               # a run went inside
             entered += 1
             assert result.verdict is not Verdict.PROVED, (trial, result.message)
@@ -585,6 +580,24 @@ property region on S: never P.x.p > {low[0]:.6f} and P.x.p < {high[0]:.6f}
             # that keeps every set g away keeps every run at least g outside the box
             assert 0 < result.margin <= closest + 1e-9, (trial, result.margin, closest)
     assert proved >= 5 and entered >= 5     # both kinds of case were drawn (10 and 14)
+
+
+def _never_box(low, high, digits: int = 9) -> str:
+    """`never` of the box low < (p, q) < high over 3 s, as spec text."""
+    def f(v):
+        return f"{v:.{digits}f}"
+    return f"""\
+property region on S: never P.x.p > {f(low[0])} and P.x.p < {f(high[0])}
+    and P.x.q > {f(low[1])} and P.x.q < {f(high[1])}
+    with {{ horizon = 3 [s]; step = 0.01 [s]; }};
+"""
+
+
+def _closest_approach(low, high, runs) -> float:
+    """The least, over the runs' states, of how far outside the box's farthest row a
+    state is (negative: a run went inside)."""
+    return min(float(np.maximum(low[:, None] - y, y - high[:, None]).max(axis=0).min())
+               for y in runs)
 
 
 def _expm_apply(A, x0, t):
@@ -656,15 +669,10 @@ def test_never_is_never_proved_when_a_simulated_switching_run_enters_the_region(
         half = rng.uniform(0.03, 0.1, size=2)
         low, high = centre - half, centre + half
         path = tmp_path / f"n{trial}.hhv"
-        path.write_text(system.spec() + f"""\
-property region on S: never P.x.p > {low[0]:.9f} and P.x.p < {high[0]:.9f}
-    and P.x.q > {low[1]:.9f} and P.x.q < {high[1]:.9f}
-    with {{ horizon = 3 [s]; step = 0.01 [s]; }};
-""")
+        path.write_text(system.spec() + _never_box(low, high))
         (result,) = check_file(path)
         verdicts[result.verdict] += 1
-        closest = min(float(np.maximum(low[:, None] - y, y - high[:, None]).max(axis=0).min())
-                      for y in runs)
+        closest = _closest_approach(low, high, runs)
         if closest < 0:               # a run went inside
             entered += 1
             assert result.verdict is not Verdict.PROVED, (trial, result.message)
