@@ -1,6 +1,12 @@
 """Shared fixtures: the bundled case-study specs."""
 
+import os
 from pathlib import Path
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # one BLAS thread per test worker (`pytest -n auto` runs one worker per core)
+    for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
 
 import pytest
 

@@ -139,7 +139,9 @@ def _linearised(automaton, mode, order, flows, states, disturbances, n, q) -> Lo
         for d in automaton.disturbances:
             values[d.name] = w[start:start + d.dim]
             start += d.dim
-        return np.concatenate([evaluate(flows[s.name], values).reshape(-1) for s in order])
+        memo: dict = {}         # the flows share sub-expressions (Omega)
+        return np.concatenate([evaluate(flows[s.name], values, memo).reshape(-1)
+                               for s in order])
 
     def jacobian(x: np.ndarray, w: np.ndarray, wrt_state: bool) -> np.ndarray:
         h = 1e-30

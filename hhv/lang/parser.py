@@ -40,12 +40,15 @@ def grammar_text() -> str:
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
+    # cache: lark keeps the LALR tables in the temporary folder, keyed by the grammar
+    # and the options, so a later process loads them instead of building them
     return lark.Lark(
         grammar_text(),
         parser="lalr",
         lexer="contextual",
         propagate_positions=True,
         maybe_placeholders=False,
+        cache=True,
     )
 
 

@@ -177,36 +177,60 @@ def substitute(expr: Expr, replace: Callable[[Var], Expr | None]) -> Expr:
     raise TypeError(f"not an expression: {expr!r}")
 
 
-def evaluate(expr: Expr, values: dict[str, np.ndarray]) -> np.ndarray:
+def evaluate(expr: Expr, values: dict[str, np.ndarray], memo: dict | None = None) -> np.ndarray:
     """Value of ``expr`` with each vector variable taken from ``values`` (SI units).
 
     Values may be complex: the complex-step derivative of :mod:`hhv.control.loop`
-    evaluates flows at x + i h e_k.
+    evaluates flows at x + i h e_k. A sub-expression that the tree shares (a ``let``
+    such as the paper's Omega(Theta), used in several flows) is evaluated once per
+    ``memo``: pass one dict to evaluate several expressions at the same ``values``.
     """
-    if isinstance(expr, Const):
-        return expr.value
-    if isinstance(expr, Var):
-        vector = np.asarray(values[expr.name])
-        vector = vector.astype(complex if np.iscomplexobj(vector) else float).reshape(expr.dim, 1)
-        return vector if expr.index is None else vector[expr.index:expr.index + 1, :]
-    if isinstance(expr, Add):
-        return sum((evaluate(t, values) for t in expr.terms[1:]), evaluate(expr.terms[0], values))
-    if isinstance(expr, Neg):
-        return -evaluate(expr.operand, values)
-    if isinstance(expr, Mul):
-        left, right = evaluate(expr.left, values), evaluate(expr.right, values)
-        if left.shape == (1, 1) or right.shape == (1, 1):
-            return left * right
-        return left @ right
-    if isinstance(expr, Div):
-        return evaluate(expr.numerator, values) / evaluate(expr.denominator, values)
-    if isinstance(expr, Transpose):
-        return evaluate(expr.operand, values).T
-    if isinstance(expr, Block):
-        return np.block([[evaluate(b, values) for b in row] for row in expr.rows])
-    if isinstance(expr, Apply):
-        return ELEMENTWISE[expr.function](evaluate(expr.operand, values))
-    raise TypeError(f"not an expression: {expr!r}")
+    return _evaluate(expr, values, {} if memo is None else memo)
+
+
+def _evaluate(expr: Expr, values: dict[str, np.ndarray], memo: dict) -> np.ndarray:
+    found = memo.get(id(expr))
+    if found is not None:
+        return found[1]
+    rule = _RULES.get(type(expr))
+    if rule is None:
+        raise TypeError(f"not an expression: {expr!r}")
+    value = rule(expr, values, memo)
+    memo[id(expr)] = (expr, value)      # the node is kept, so its id is not reused
+    return value
+
+
+def _variable(expr: Var, values, memo) -> np.ndarray:
+    vector = np.asarray(values[expr.name])
+    vector = vector.astype(complex if np.iscomplexobj(vector) else float).reshape(expr.dim, 1)
+    return vector if expr.index is None else vector[expr.index:expr.index + 1, :]
+
+
+def _sum(expr: Add, values, memo) -> np.ndarray:
+    value = _evaluate(expr.terms[0], values, memo)
+    for term in expr.terms[1:]:
+        value = value + _evaluate(term, values, memo)
+    return value
+
+
+def _product_value(expr: Mul, values, memo) -> np.ndarray:
+    left, right = _evaluate(expr.left, values, memo), _evaluate(expr.right, values, memo)
+    return left * right if left.shape == (1, 1) or right.shape == (1, 1) else left @ right
+
+
+_RULES = {
+    Const: lambda e, v, m: e.value,
+    Var: _variable,
+    Add: _sum,
+    Neg: lambda e, v, m: -_evaluate(e.operand, v, m),
+    Mul: _product_value,
+    Div: lambda e, v, m: _evaluate(e.numerator, v, m) / _evaluate(e.denominator, v, m),
+    Transpose: lambda e, v, m: _evaluate(e.operand, v, m).T,
+    Block: lambda e, v, m: np.concatenate(
+        [np.concatenate([_evaluate(b, v, m) for b in row], axis=1) for row in e.rows], axis=0),
+    Apply: lambda e, v, m: ELEMENTWISE[e.function](_evaluate(e.operand, v, m)),
+}
+"""How :func:`evaluate` computes each kind of node from its children's values."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -189,6 +189,8 @@ class Zonotope(ConvexSet):
 
 CUT_BATCH = 128
 """Zonotopes narrowed together by :func:`intersect_each`."""
+CUT_MARGIN = 1e-12
+"""Relative outward margin of :func:`intersect_each` against rounding."""
 
 
 def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
@@ -203,6 +205,11 @@ def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
     final box contains every point of the intersection. The zonotopes with the same
     number of generators are narrowed together, as one array of at most CUT_BATCH of
     them (a visit's sets can be hundreds of MB: one copy at a time would double that).
+
+    Rounding never cuts a point of the intersection: each row's slack is moved outwards
+    by CUT_MARGIN times the magnitude of the terms it sums (more than the rounding of
+    sums of a few thousand terms), and each narrowed interval by CUT_MARGIN, which
+    covers the rounding of the new centre and generators.
     """
     H, b = np.atleast_2d(np.asarray(H, dtype=float)), np.asarray(b, dtype=float).reshape(-1)
     found: list[Zonotope | None] = list(zonotopes)
@@ -217,20 +224,24 @@ def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
         W = np.matmul(H, G)                                         # (K, rows, m)
         centre = c @ H.T                                            # (K, rows)
         spread = np.abs(W).sum(axis=2)
-        empty = np.any(centre - spread > b, axis=1)
+        scale = np.abs(b) + np.abs(c) @ np.abs(H).T + spread        # (K, rows)
+        empty = np.any(centre - spread - CUT_MARGIN * scale > b, axis=1)
         crossing = (centre + spread > b) & ~empty[:, None]
         low, high = -np.ones(W.shape[::2]), np.ones(W.shape[::2])   # (K, m)
         for i in np.flatnonzero(crossing.any(axis=0)):
             active = crossing[:, i] & ~empty
             w = W[:, i]
             least = np.minimum(w * low, w * high)                   # each term's least value
-            slack = b[i] - centre[:, i] - least.sum(axis=1)         # b - min of h_i.x
+            slack = (b[i] - centre[:, i] - least.sum(axis=1)        # b - min of h_i.x
+                     + CUT_MARGIN * scale[:, i])
             empty |= active & (slack < 0)
             active &= slack >= 0
             with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
                 bound = (slack[:, None] + least) / w                # xi_j's far end
             high = np.where(active[:, None] & (w > 0), np.minimum(high, bound), high)
             low = np.where(active[:, None] & (w < 0), np.maximum(low, bound), low)
+        low = np.where(low > -1, low - CUT_MARGIN, low)
+        high = np.where(high < 1, high + CUT_MARGIN, high)
         narrowed = np.flatnonzero(crossing.any(axis=1) & ~empty)
         middle = (low[narrowed] + high[narrowed]) / 2
         radius = (high[narrowed] - low[narrowed]) / 2

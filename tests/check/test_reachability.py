@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hhv.check.runner import check_file
+from hhv.check.runner import ANALYSES, check_file
 from hhv.check.verdict import Verdict
 
 ROOM = """\
@@ -173,18 +173,20 @@ def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
     from hhv.model.expr import evaluate
 
-    out, o = np.zeros(size), 0
+    out, o, memo = np.zeros(size), 0, {}
     for name, dim in layout:
         if name in flows:
-            out[o:o + dim] = evaluate(flows[name], values)[:, 0]
+            out[o:o + dim] = evaluate(flows[name], values, memo)[:, 0]
         o += dim
     return out
 
 
-def _replay(model, witness) -> np.ndarray:
+def _replay(model, witness, at=()) -> np.ndarray:
     """The state at the witness' time, from its initial state, run and disturbance,
     integrated with solve_ivp on the spec's composed flows (evaluate()) and jumping by
-    the product's own resets: nothing of the analysis (its matrices, its enclosure)."""
+    the product's own resets: nothing of the analysis (its matrices, its enclosure).
+    With times ``at`` (before the witness' time), the states at those times instead,
+    one per row, from the same integration."""
     from hhv.compose.product import _Context, compose, composed_flows
     from hhv.model.expr import Var, VarKind, evaluate
 
@@ -213,6 +215,7 @@ def _replay(model, witness) -> np.ndarray:
 
     y = np.array(witness["initial_state"], dtype=float)
     run, segments = witness["run"], witness["disturbance"]
+    at, states = np.sort(np.asarray(at, dtype=float)), []
     for k, step in enumerate(run):
         mode = names[step["mode"]]
         flows = composed_flows(system, mode)
@@ -222,8 +225,11 @@ def _replay(model, witness) -> np.ndarray:
         for d, end in zip(segments, cuts):
             a, b = max(t0, d["from_s"]), min(t1, end)
             if b > a:
-                y = solve_ivp(rhs, (a, b), y, args=(flows, d["xi"]), rtol=1e-10,
-                              atol=1e-12).y[:, -1]
+                inside = at[(at >= a) & (at < b)]
+                solution = solve_ivp(rhs, (a, b), y, args=(flows, d["xi"]), method="DOP853",
+                                     t_eval=np.append(inside, b), rtol=1e-10, atol=1e-12)
+                states.extend(solution.y[:, :-1].T)
+                y = solution.y[:, -1]
         if k + 1 < len(run):
             (edge,) = [e for e in product.edges
                        if e.source == mode and e.target == names[run[k + 1]["mode"]]]
@@ -238,15 +244,22 @@ def _replay(model, witness) -> np.ndarray:
                     o += dim
                 values = split(after)
             y = after
-    return y
+    return np.array(states) if at.size else y
 
 
-def test_mission_findings_replay_on_the_spec_flows(repo_root):
-    """above_ground, yaw_rate, speed and tracking are violated. The witnesses of
-    above_ground (a Fault at 0, then Emergency in vc), of speed (the whole mission up to
-    the circle task, every other row of Inv_R kept) and of tracking (up to the zigzag
-    task) are replayed here on the spec's own flows and resets (:func:`_replay`), not on
-    anything the analysis built."""
+def _offset(witness, name: str, dim: int) -> int:
+    """Where the state ``name`` starts in the witness' stacked state."""
+    layout = witness["state_layout"]
+    return sum(d for _n, d in layout[:layout.index([name, dim])])
+
+
+# The mission's findings: above_ground, yaw_rate, speed and tracking are violated. The
+# witnesses of above_ground (a Fault at 0, then Emergency in vc), of speed (the whole
+# mission up to the circle task, every other row of Inv_R kept) and of tracking (up to the
+# zigzag task) are replayed on the spec's own flows and resets (:func:`_replay`), not on
+# anything the analysis built.
+
+def test_above_ground_witness_replays_on_the_spec_flows(repo_root):
     from hhv.lang.loader import load
 
     path = repo_root / "docs" / "examples" / "mission_findings.hhv"
@@ -257,21 +270,28 @@ def test_mission_findings_replay_on_the_spec_flows(repo_root):
     witness = result.witness
     assert [step["mode"] for step in witness["run"]] == [
         "(Start_s, Start_p, start)", "(Emergency_s, Emergency_p, vc)"]
-    layout = witness["state_layout"]
-    z = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])]) + 2
+    z = _offset(witness, "Regulation.x_out", 4) + 2
     y = _replay(load(path, import_root=repo_root), witness)
     assert y[z] >= 2.0 - 1e-6    # at the ground (z = h_start)
+
+
+def test_speed_witness_replays_on_the_spec_flows(repo_root):
+    from hhv.lang.loader import load
 
     path = repo_root / "docs" / "examples" / "mission_speed.hhv"
     (result,) = check_file(path, import_root=repo_root)
     assert result.verdict is Verdict.VIOLATED
     witness = result.witness
     assert witness["mode"] == "(PathC_s, PathC_p, pc)" and len(witness["run"]) > 5
-    vx = sum(d for _n, d in layout[:layout.index(["Regulation.x_in", 11])])
+    vx = _offset(witness, "Regulation.x_in", 11)
     y = _replay(load(path, import_root=repo_root), witness)
     assert abs(y[vx]) >= 3.5 - 1e-6
 
-    # tracking, required in pc: the zigzag task starts off its reference after Hover1
+
+def test_tracking_witness_replays_on_the_spec_flows(repo_root):
+    """Tracking, required in pc: the zigzag task starts off its reference after Hover1."""
+    from hhv.lang.loader import load
+
     path = repo_root / "docs" / "examples" / "mission_tracking.hhv"
     (result,) = check_file(path, import_root=repo_root)
     assert result.verdict is Verdict.VIOLATED
@@ -279,14 +299,16 @@ def test_mission_findings_replay_on_the_spec_flows(repo_root):
     assert witness["mode"] == "(PathZ_s, PathZ_p, pc)"
     assert witness["constraint"].endswith("where Regulation in pc")
     model = load(path, import_root=repo_root)
-    x = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])])
-    ref = sum(d for _n, d in layout[:layout.index(["OfflinePlanner.ref", 4])])
+    x = _offset(witness, "Regulation.x_out", 4)
+    ref = _offset(witness, "OfflinePlanner.ref", 4)
+    vx = _offset(witness, "Regulation.x_in", 11)
     y = _replay(model, witness)
     assert np.abs(y[x:x + 3] - y[ref:ref + 3]).max() >= 3.0 - 1e-6
-    for t in np.linspace(8.0, witness["time_s"], 4):  # attitude, flapping stay in Inv_R
-        before = dict(witness, time_s=float(t),
-                      run=[s for s in witness["run"] if s["from_s"] <= t])
-        assert np.abs(_replay(model, before)[vx + 4:vx + 8]).max() < np.pi / 6
+    # attitude and flapping stay in Inv_R on the way
+    times = np.linspace(0.0, witness["time_s"], 200, endpoint=False)
+    states = _replay(model, witness, at=times)
+    assert states.shape[0] == times.size
+    assert np.abs(states[:, vx + 4:vx + 8]).max() < np.pi / 6
 
 
 def test_the_timed_witness_of_tasks_reachable_replays(repo_root):
@@ -297,12 +319,12 @@ def test_the_timed_witness_of_tasks_reachable_replays(repo_root):
     from hhv.lang.loader import load
 
     path = repo_root / "specs" / "helicopter" / "mission.hhv"
-    found = {r.property: r for r in check_file(path)}
-    witness = found["tasks_reachable"].witness
-    layout = witness["state_layout"]
-    ref = sum(d for _n, d in layout[:layout.index(["OfflinePlanner.ref", 4])])
-    x = sum(d for _n, d in layout[:layout.index(["Regulation.x_out", 4])])
-    y = _replay(load(path), witness)
+    model = load(path)
+    (prop,) = [p for p in model.own_properties() if p.name == "tasks_reachable"]
+    witness = ANALYSES[prop.kind](model, prop).witness
+    ref = _offset(witness, "OfflinePlanner.ref", 4)
+    x = _offset(witness, "Regulation.x_out", 4)
+    y = _replay(model, witness)
     assert abs(y[ref + 2]) < 1e-6
     assert np.abs(y[x:x + 2] - y[ref:ref + 2]).max() < 0.1
     assert y[x + 2] - y[ref + 2] == pytest.approx(-0.5 / 0.3, abs=0.01)

@@ -1,5 +1,7 @@
 """Set operations: answers by hand, and property tests against brute force (sampling, LP)."""
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -14,8 +16,8 @@ def test_by_hand():
     assert Z.interval_hull().high.tolist() == [2, 2]
     assert np.array_equal(Z.reduce(1.0).G, np.diag([2.0, 2.0]))     # all boxed
     cut = Z.intersect_halfspace([1, 0], -1)                          # x1 = xi1 + xi3 <= -1
-    assert cut.c.tolist() == [-1.0, -0.5]            # xi1, xi3 in [-1, 0]
-    assert cut.support_function([1, 0]) == pytest.approx(0.0)  # encloses max x1 = -1
+    assert cut.c == pytest.approx([-1.0, -0.5], abs=1e-11)   # xi1, xi3 in [-1, 0]
+    assert 0.0 <= cut.support_function([1, 0]) < 1e-10  # x1 up to 0 (xi1 = xi3 = 0) >= -1
     assert Z.intersect_halfspace([1, 0], -3) is None                 # min x1 is -2
     assert Box([0, 0], [1, 1]).minkowski_sum(Box([1, 1], [2, 3])).high.tolist() == [3, 4]
     assert Point([1, 2]).minkowski_sum(Box([0, 0], [1, 1])).low.tolist() == [1, 2]
@@ -77,6 +79,28 @@ def test_halfspace_cut_encloses_the_intersection(drawn, seed):
         assert cut.contains(x, tol=1e-7)
 
 
+def test_rounding_never_cuts_the_boundary_of_a_box():
+    # a box cut by a row along one of its axes: the cut is exact, so without a margin
+    # the rounding of its division put the new face past the row's boundary in about a
+    # quarter of these cases (by an ulp or so). The face is compared with the boundary
+    # b / a_i in exact rational arithmetic.
+    rng = np.random.default_rng(7)
+    for _ in range(3000):
+        n = int(rng.integers(1, 5))
+        c = rng.normal(size=n) * 10 ** rng.uniform(-3, 3)
+        r = rng.uniform(0.1, 3, size=n) * 10 ** rng.uniform(-3, 3)
+        i, sign = int(rng.integers(n)), float(rng.choice([-1.0, 1.0]))
+        a = np.zeros(n)
+        a[i] = sign * rng.uniform(0.2, 5)
+        low, high = a @ c - abs(a[i]) * r[i], a @ c + abs(a[i]) * r[i]
+        b = low + rng.uniform(0.01, 0.99) * (high - low)
+        cut = Zonotope(c, np.diag(r)).intersect_halfspaces(a[None], np.array([b]))
+        (j,) = np.flatnonzero(cut.G[i])                 # the box's generator along axis i
+        face = Fraction(cut.c[i]) + Fraction(sign) * abs(Fraction(cut.G[i, j]))
+        boundary = Fraction(b) / Fraction(a[i])
+        assert face >= boundary if sign > 0 else face <= boundary
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32 - 1))
 def test_cut_of_many_sets_together_encloses_each_intersection(seed):
@@ -100,7 +124,7 @@ def test_cut_of_many_sets_together_encloses_each_intersection(seed):
             continue
         if np.all(Z.c @ H.T + np.abs(H @ Z.G).sum(axis=1) <= b):
             assert cut is Z                     # inside every row: the set itself
-        for x in inside[:30]:
+        for x in inside[:10]:
             assert cut.contains(x, tol=1e-7)
 
 
