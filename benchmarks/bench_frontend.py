@@ -53,7 +53,8 @@ def main() -> None:
     from hhv.lang.parser import _parser
     _parser.cache_clear()
     _parser()
-    print(f"building the LALR parser from grammars/hhv.lark (once per process): "
+    print(f"the LALR parser of grammars/hhv.lark (once per process; lark loads it from its "
+          f"cache in the temporary folder once a process has built it): "
           f"{1e3 * (time.perf_counter() - start):.1f} ms")
 
 
