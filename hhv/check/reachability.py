@@ -689,7 +689,10 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"the enclosure of the nonlinear terms did not close in {rounds} "
                        f"assume-guarantee rounds: {why}. The remainder is bounded over "
                        "these ranges: smaller ones (smaller disturbance bounds or initial "
-                       "sets) shrink it; no simulated witness of a violation was found",
+                       "sets) shrink it; no simulated witness of a violation was found. "
+                       "The certificate gives the small-angle model's bound of each "
+                       "constraint; `linearised` checks that model instead, as a named "
+                       "approximation",
                        certificate=small_angle)
     certificate = _certificate(flowpipe, step, rounds, report)
     if not flowpipe.complete:
