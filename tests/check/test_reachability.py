@@ -134,6 +134,7 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
         assert result.verdict is Verdict.UNKNOWN
         assert "did not close" in result.message and "x_out[3]" in result.message
         assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in result.message
+        assert "`linearised` checks that model instead" in result.message
         rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
         assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) < 0
     worst = max(found["attitude"].certificate["small_angle_model"]["constraints"],
