@@ -54,7 +54,7 @@ def main() -> None:
     _parser.cache_clear()
     _parser()
     print(f"the LALR parser of grammars/hhv.lark (once per process; lark loads it from its "
-          f"cache in the temporary folder once a process has built it): "
+          f"cache in ~/.cache/hhv once a process has built it): "
           f"{1e3 * (time.perf_counter() - start):.1f} ms")
 
 

@@ -9,6 +9,7 @@ turned into :class:`hhv.errors.Diagnostic` values with code, line and column.
 from __future__ import annotations
 
 import functools
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -38,17 +39,30 @@ def grammar_text() -> str:
     return shipped.read_text(encoding="utf-8")
 
 
+def _cache_file() -> str | bool:
+    """Where lark keeps the parser's LALR tables between processes: a folder of the
+    user's own (``$XDG_CACHE_HOME/hhv``, else ``~/.cache/hhv``, mode 0700), never the
+    shared temporary folder, since lark loads the file with pickle. False (no cache)
+    when that folder cannot be made. lark stores the hash of the grammar, its options and
+    its version in the file, and builds the tables again when they differ."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    folder = Path(base) / "hhv"
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return str(folder / "parser.lark")
+
+
 @functools.lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
-    # cache: lark keeps the LALR tables in the temporary folder, keyed by the grammar
-    # and the options, so a later process loads them instead of building them
     return lark.Lark(
         grammar_text(),
         parser="lalr",
         lexer="contextual",
         propagate_positions=True,
         maybe_placeholders=False,
-        cache=True,
+        cache=_cache_file(),
     )
 
 
