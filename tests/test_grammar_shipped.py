@@ -37,6 +37,10 @@ def test_parser_tables_are_cached_in_a_folder_of_the_user_only(tmp_path, monkeyp
         (tmp_path / "file").write_text("")
         monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "file"))
         assert parser._cache_file() is False
+        (tmp_path / "open" / "hhv").mkdir(parents=True)
+        (tmp_path / "open" / "hhv").chmod(0o777)
+        monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "open"))
+        assert parser._cache_file() is False          # others may write there
         parser._parser.cache_clear()
         assert parser._parser().options.parser == "lalr"
     finally:
