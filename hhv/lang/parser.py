@@ -43,14 +43,15 @@ def _cache_file() -> str | bool:
     """Where lark keeps the parser's LALR tables between processes: a folder of the
     user's own (``$XDG_CACHE_HOME/hhv``, else ``~/.cache/hhv``, mode 0700), never the
     shared temporary folder, since lark loads the file with pickle. False (no cache)
-    when that folder cannot be made, or when others may write in it. lark stores the hash of the grammar, its options and
-    its version in the file, and builds the tables again when they differ."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    folder = Path(base) / "hhv"
+    when that folder cannot be made, or when others may write in it. lark stores the
+    hash of the grammar, its options and its version in the file, and builds the
+    tables again when they differ."""
     try:
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        folder = Path(base) / "hhv"
         folder.mkdir(mode=0o700, parents=True, exist_ok=True)
         status = folder.stat()
-    except OSError:
+    except (OSError, RuntimeError):      # RuntimeError: no home folder is known
         return False
     if status.st_mode & 0o022 or (hasattr(os, "getuid") and status.st_uid != os.getuid()):
         return False             # a folder that someone else made, or others may write
