@@ -34,12 +34,10 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
         if result["method"].startswith("untimed product"):
             assert "untimed abstraction" in result["message"]
         elif result["method"].startswith("hybrid reachability"):
-            # the mission's attitude and flapping: the small-angle model's sets pass the
-            # pitch limit in Emergency, and the enclosure of the flapping's rounds does
-            # not close (docs/case-study.md)
+            # the mission's attitude and flapping: the enclosure's rounds do not close
+            # (docs/attitude.md)
             assert result["verdict"] == "unknown"
-            assert ("small-angle model's sets already pass" in result["message"]
-                    or "did not close" in result["message"])
+            assert "did not close" in result["message"]
         else:
             assert result["method"].startswith("LMI")
             assert result["certificate"]["solver"] == "clarabel" or \
