@@ -160,7 +160,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt, earliest)
     if status != "found":
         status, run = _run(path, edges, entries, plan, row, x0, dt)
-    if status == "blocked" and programs[0] > 0:
+    if status == "blocked" and programs[0] > 0 and any(m.U.G.shape[1] for m in linears):
         programs[0] -= 1
         program = _Program(linears, edges, entries, a, x0, T, dt, span)
         shift = np.zeros(program.b.size)
@@ -221,6 +221,10 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
         slack = np.array([b + 1e-9 * max(1.0, abs(b)) for _h, b in mode.invariant])
         xi = np.zeros(mode.U.G.shape[1])
         t = times[j]
+        if np.any(H @ x > slack):
+            blocked = True                 # the visit's invariant fails on entry
+            if samples is None:
+                return "blocked", None
         for s0, s1, xi in plan[j]:
             s0, s1 = s0 + delay, s1 + delay
             if not segments or np.any(segments[-1][1] != xi):

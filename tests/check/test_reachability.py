@@ -708,3 +708,60 @@ def test_never_is_never_proved_when_a_simulated_switching_run_enters_the_region(
     # regions that a run entered (a witness once listed a jump planned after the
     # violation, which no run had taken: the run now ends with the violation's visit)
     assert verdicts[Verdict.PROVED] >= 2 and verdicts[Verdict.VIOLATED] >= 4, verdicts
+
+
+# Found by a random audit (seed 1006): the reset edge l0 -> l1 lands where l1's
+# invariant fails, for every state of the run; the witness search once took it twice at
+# t = 0, through visits of zero length whose invariant it did not check, and reported a
+# violation that no run of the model has (150 simulated runs reach q = 0.991 at most).
+ZERO_LENGTH_VISITS = """\
+automaton L {
+  state lx (p, q);
+  input disturbance d in box(-0.3, 0.3);
+  mode l0 { flow { der(lx.p) = -0.8167 * lx.p - 1.1179 * lx.q + 0.057 * d + 0.3627;
+                   der(lx.q) = 0.5867 * lx.p - 0.0094 * lx.q + d + 0.0738; } }
+  mode l1 { flow { der(lx.p) = d + 0.006; der(lx.q) = -0.1997; }
+            inv { 2.058 * lx.p + 0.985 * lx.q <= -0.191; } }
+  initial l0 { lx in point([0.0516439; -0.0802508]); }
+  edge l0 -> l1 reset { lx.p := 1.099 * lx.p + 0.167 * lx.q + 0.259;
+                        lx.q := -0.207 * lx.p + 0.896 * lx.q + 0.243; };
+  edge l0 -> l1 when 0.318 * lx.p - 0.716 * lx.q <= 1.163;
+  edge l1 -> l0 when -2.058 * lx.p - 0.985 * lx.q <= 0.241 reset { lx.p := 1.194 * lx.p - 0.093 * lx.q + 0.038; };
+  edge l1 -> l0 when 3.848 * lx.p + 0.936 * lx.q <= -1.3;
+}
+automaton D { mode n { } initial n { } }
+system S = L || D;
+property p on S: always L.lx.q <= 1.14727 with { horizon = 7.47 [s]; step = 0.1 [s]; };
+"""
+
+
+def test_a_witness_never_passes_through_a_visit_whose_invariant_fails_on_entry(tmp_path):
+    path = tmp_path / "zero_length.hhv"
+    path.write_text(ZERO_LENGTH_VISITS)
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.VIOLATED, result.witness
+
+
+def test_the_witness_search_of_a_system_without_disturbances_ends(tmp_path):
+    """No disturbance: the linear program over the disturbance has no variable, and is
+    not run (it once raised an internal error). The sets pass the limit (their start
+    windows are wide), so the verdict is unknown; the true bound is 4 (m1 until x = 1,
+    m2 until the clock reaches 2, then 2 s of m3)."""
+    path = tmp_path / "still.hhv"
+    path.write_text("""\
+automaton A {
+  state x;
+  state c;
+  mode m1 { flow { der(x) = 1; der(c) = 1; } inv { x <= 1; } }
+  mode m2 { flow { der(x) = -1; der(c) = 1; } inv { c <= 2; } }
+  mode m3 { flow { der(x) = 2; der(c) = 0; } }
+  initial m1 { x in box(0, 0.5); c in point(0); }
+  edge m1 -> m2 when x >= 0.2;
+  edge m2 -> m3 when c >= 2;
+}
+automaton D { mode n { } initial n { } }
+system S = A || D;
+property p on S: always A.x <= 4.5 with { horizon = 4 [s]; step = 0.03 [s]; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN and "no simulated witness" in result.message
