@@ -15,7 +15,9 @@ small-angle model; for it, the search below is exact up to its time grid):
 
 * first bang-bang over the whole run (:func:`worst_disturbance`): for the time T
   of the last visit where a.x can be largest, the disturbance of Pontryagin's
-  maximum principle, xi = sign(adjoint' Gamma) in every cell;
+  maximum principle, xi = sign(adjoint' Gamma) in every cell, from the initial state
+  where the adjoint's support is (then from the centre of the initial set, whose
+  jumps' guards the sets' times were computed for);
 * when that run breaks an invariant (a wind that maximises the speed may also
   drive the yaw rate past its bound), the largest a.x(T) over the disturbances
   that keep the invariants at sampled times, by a linear program (HiGHS) over
@@ -157,9 +159,15 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
             _append(nominal[j], entries[j], end, np.zeros(mode.U.G.shape[1]))
         status, run = _run(path, edges, entries, nominal, row, x0, dt)
     earliest = 0.0 if aim is None or piece.delta == 0 else piece.span(aim)[0]
-    plan, T = worst_disturbance(linears, edges, entries, a, x0, span, dt, earliest)
-    if status != "found":
-        status, run = _run(path, edges, entries, plan, row, x0, dt)
+    plan, T, worst = worst_disturbance(linears, edges, entries, a, x0, span, dt, earliest,
+                                       starts[chain[0].mode])
+    # from the initial state that makes a.x(T) largest, then (its jumps' guards may not
+    # hold from there) from the centre
+    for start in ([worst, x0] if np.any(worst != x0) else [x0]):
+        if status != "found":
+            status, run = _run(path, edges, entries, plan, row, start, dt)
+            if status == "found" or start is x0:
+                x0 = start
     if status == "blocked" and programs[0] > 0 and any(m.U.G.shape[1] for m in linears):
         programs[0] -= 1
         program = _Program(linears, edges, entries, a, x0, T, dt, span)
@@ -341,16 +349,20 @@ def _entry_state(linears, edges, entries, x0, cell):
 
 
 def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
-                      earliest: float = 0.0):
+                      earliest: float = 0.0, initial=None):
     """The bang-bang disturbance over the whole run that makes a.x(T) largest for the
-    linear flows, and T (from the last entry, on the dt grid in (earliest, span]).
+    linear flows, T (from the last entry, on the dt grid in (earliest, span]), and the
+    initial state in ``initial`` (a set with a support vector; None: x0) that does.
 
-    With W the effect at the last entry of each earlier cell's disturbance (one
-    backward pass), a.x(T) for T = K dt is a.x_free(T) + sum_k<K |a Phi^k Gamma| +
-    sum |a Phi^K W|, so every K is scored at the cost of a product with W; the cells
-    then take xi = sign of their adjoint's product with Gamma, and the disturbance is
-    at its centre from T to span (the model's own flows may pass the limit later than
-    their linear parts). Returns (plan, T), the plan per visit as cells (from, to, xi)."""
+    With W the effect at the last entry of each earlier cell's disturbance and P the
+    map from the initial state to the state there (one backward pass), a.x(T) for
+    T = K dt is a.x_free(T) + sum_k<K |a Phi^k Gamma| + sum |a Phi^K W|, plus, for an
+    initial state in ``initial`` rather than x0, at most rho(d, initial) - d.x0 with
+    d = a Phi^K P; so every K is scored at the cost of a product with W; the cells then
+    take xi = sign of their adjoint's product with Gamma, the initial state is the
+    support vector along d, and the disturbance is at its centre from T to span (the
+    model's own flows may pass the limit later than their linear parts). Returns (plan,
+    T, initial state), the plan per visit as cells (from, to, xi)."""
     cell = _Cells()
     n = x0.size
     x = _entry_state(linears, edges, entries, x0, cell)
@@ -372,10 +384,15 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
         gain += float(np.abs(row @ Gamma).sum())
         row = row @ Phi               # a Phi^K: the adjoint at the last entry
         value = float(a @ x) + gain + float(np.abs(row @ W).sum())
+        if initial is not None:
+            d = row @ transition
+            value += initial.support_function(d) - float(d @ x0)
         if value > best[0] and K >= first:
             best = (value, K)
     K = best[1]
     entry_row = powers[K - 1] @ Phi
+    start = x0 if initial is None else np.asarray(
+        initial.support_vector(entry_row @ transition), dtype=float)
     last = np.zeros((K, Gamma.shape[1]))
     for k in range(K):                # the cell K-1-k sees a Phi^k Gamma
         last[K - 1 - k] = np.where(powers[k] @ Gamma >= 0, 1.0, -1.0)
@@ -385,7 +402,7 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
     for k in range(K):
         _append(plan[-1], entries[-1] + k * dt, entries[-1] + (k + 1) * dt, last[k])
     _append(plan[-1], entries[-1] + K * dt, entries[-1] + span, np.zeros(Gamma.shape[1]))
-    return plan, K * dt
+    return plan, K * dt, start
 
 
 class _Program:

@@ -765,3 +765,35 @@ property p on S: always A.x <= 4.5 with { horizon = 4 [s]; step = 0.03 [s]; };
 """)
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN and "no simulated witness" in result.message
+
+
+def test_a_violation_from_a_corner_of_the_initial_set_is_found(tmp_path):
+    """An undamped rotation from a box: p(t) peaks at |(p, q)(0)|, 1.005 from the
+    centre (0.1, 1.0) and 1.118 from the corner (0.2, 1.1), so a limit of 1.05 is broken
+    only from near that corner. The witness starts there, and an independent
+    simulation of it passes the limit."""
+    path = tmp_path / "corner.hhv"
+    path.write_text("""\
+automaton P {
+  state x (p, q);
+  input disturbance d in box(-0.01, 0.01);
+  mode m { flow { der(x.p) = x.q; der(x.q) = -x.p + d; } }
+  initial m { x in box([0; 0.9], [0.2; 1.1]); }
+}
+automaton D { mode n { } initial n { } }
+system S = P || D;
+property p on S: always P.x.p < 1.05 with { horizon = 3 [s]; step = 0.01 [s]; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
+    w = result.witness
+    x0 = np.array(w["initial_state"])
+    assert np.allclose(x0, [0.2, 1.1])
+    segments = w["disturbance"] + [{"from_s": w["time_s"]}]
+    x = x0
+    for seg, nxt in zip(segments, segments[1:]):
+        d = 0.01 * seg["xi"][0]
+        sol = solve_ivp(lambda _t, y, d=d: [y[1], -y[0] + d], (seg["from_s"], nxt["from_s"]),
+                        x, rtol=1e-11, atol=1e-12)
+        x = sol.y[:, -1]
+    assert x[0] >= 1.05 - 1e-6, x
