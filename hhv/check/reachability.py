@@ -42,7 +42,13 @@ from scipy.optimize import linprog
 from hhv.check.verdict import Result, Verdict
 from hhv.check.witness import PathMode, Row, avoiding_run, find_region_witness, \
     find_witness, simulate_path
-from hhv.compose.product import ProductEdge, _Context, analysed_product, composed_flows
+from hhv.compose.product import (
+    ProductEdge,
+    _Context,
+    analysed_product,
+    composed_flows,
+    initial_conditions,
+)
 from hhv.model.automaton import LinearConstraint
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
     atom_polynomial
@@ -415,6 +421,14 @@ class _Analysis:
     def by_name(self) -> dict[str, _Mode]:
         return {m.name: m for m in self.modes}
 
+    @functools.cached_property
+    def starts(self) -> dict[str, list]:
+        """The initial sets of each initial mode (Init there is their union)."""
+        found: dict[str, list] = {}
+        for name, region in self.initial:
+            found.setdefault(name, []).append(region)
+        return found
+
     @property
     def enclosing(self) -> bool:
         return any(m.enclosure is not None for m in self.modes)
@@ -482,7 +496,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
         raw, chain = product.initial_chains[mode]
         if chain:
             raise _Unsupported("the system starts with a chain of instantaneous edges")
-        initial.append((_mode_name(mode), _initial_set(linear, raw)))
+        initial += [(_mode_name(mode), box) for box in _initial_sets(linear, raw)]
     if small_angle:
         modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts) for m in modes]
     probe = reach_hybrid([m.linear(None) for m in modes], edges, initial, horizon, step,
@@ -610,7 +624,7 @@ def check_always(model: Model, prop: Property) -> Result:
     if isinstance(prepared, Result):
         return prepared
     linear, analysis, step, rows = prepared
-    by_name, starts = analysis.by_name, dict(analysis.initial)
+    by_name, starts = analysis.by_name, analysis.starts
     if rows is None:
         return _result(model, prop, Verdict.UNKNOWN, start, _SHAPE)
     skipped = None      # where the small-angle sets pass a limit, if that ends the rounds
@@ -780,13 +794,12 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
                         loops[-1].append(loop)
     except _Unsupported:
         return None
-    x0 = _initial_point(linear, raw)
-    if x0 is None:
-        return None
-    entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
-    if entries is None:
-        return None
-    return _centred_run(linear, x0, entries, entries[-1][1], "where its guard holds")
+    for x0 in _initial_points(linear, raw):
+        entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
+        if entries is not None:
+            return _centred_run(linear, x0, entries, entries[-1][1],
+                                "where its guard holds")
+    return None
 
 
 def _centred_run(linear: _Linearised, x0: np.ndarray, entries: list, time_s: float,
@@ -813,28 +826,34 @@ def _changes(linear: _Linearised, edge: LinearEdge, source, target) -> bool:
         or bool(np.any(edge.c))
 
 
-def _initial_point(linear: _Linearised, mode) -> np.ndarray | None:
-    """The centre of the interval hull of Init in ``mode``, if it lies in Init (every
-    component's set contains its part), for a simulated run; else None."""
-    x0 = np.asarray(_initial_set(linear, mode).center, dtype=float)
-    for i, a in enumerate(linear.system.components):
-        condition = next(c for c in a.init if c.mode == mode[i])
-        for state, bound in condition.sets.items():
-            o = linear.offsets[f"{a.name}.{state}"]
-            if not bound.contains(x0[o:o + bound.dim]):
-                return None
-    return x0
+def _initial_points(linear: _Linearised, mode) -> list[np.ndarray]:
+    """For simulated runs, the centre of each box of :func:`_initial_sets` that lies in
+    its part of Init (every component's set contains its part)."""
+    points = []
+    parts = initial_conditions(linear.system, mode)
+    for conditions, box in zip(parts, _initial_sets(linear, mode)):
+        x0 = np.asarray(box.center, dtype=float)
+        if all(bound.contains(x0[linear.offsets[f"{a.name}.{state}"]:][:bound.dim])
+               for a, condition in zip(linear.system.components, conditions)
+               for state, bound in condition.sets.items()):
+            points.append(x0)
+    return points
 
 
-def _initial_set(linear: _Linearised, mode) -> Box:
-    low, high = np.zeros(linear.n), np.zeros(linear.n)
-    for i, a in enumerate(linear.system.components):
-        condition = next(c for c in a.init if c.mode == mode[i])
-        for state, bound in condition.sets.items():
-            o = linear.offsets[f"{a.name}.{state}"]
-            hull = (to_zonotope(bound) or bound).interval_hull()
-            low[o:o + hull.dim], high[o:o + hull.dim] = hull.low, hull.high
-    return Box(low, high)
+def _initial_sets(linear: _Linearised, mode) -> list[Box]:
+    """Init in the product mode: one box per part of the union (a combination of the
+    components' `initial` declarations, :func:`initial_conditions`), the interval hull
+    of the part's sets."""
+    boxes = []
+    for conditions in initial_conditions(linear.system, mode):
+        low, high = np.zeros(linear.n), np.zeros(linear.n)
+        for a, condition in zip(linear.system.components, conditions):
+            for state, bound in condition.sets.items():
+                o = linear.offsets[f"{a.name}.{state}"]
+                hull = (to_zonotope(bound) or bound).interval_hull()
+                low[o:o + hull.dim], high[o:o + hull.dim] = hull.low, hull.high
+        boxes.append(Box(low, high))
+    return boxes
 
 
 @dataclass(frozen=True)
@@ -1008,7 +1027,7 @@ def check_never(model: Model, prop: Property) -> Result:
         others = np.arange(region.b.size) != p
         row = Row(region.text, -region.H[p], -float(region.b[p]), region.modes,
                   (region.H[others], region.b[others]) if others.any() else None)
-        witness = find_region_witness(meetings, analysis.by_name, dict(analysis.initial),
+        witness = find_region_witness(meetings, analysis.by_name, analysis.starts,
                                       row, prop.horizon, _layout(linear))
         if witness is not None:
             return _result(model, prop, Verdict.VIOLATED, start,
@@ -1066,10 +1085,10 @@ def check_eventually(model: Model, prop: Property) -> Result:
         return [(r.H, r.b) for r in regions if r.modes is None or name in r.modes]
 
     def starts_inside(m) -> bool:
-        chain, jumps = product.initial_chains[m]
-        start_set = _initial_set(linear, chain)
-        return not jumps and any(_strictly_inside(H, b, start_set)
-                                 for H, b in goal(_mode_name(m)))
+        raw, jumps = product.initial_chains[m]
+        return not jumps and all(any(_strictly_inside(H, b, box)
+                                     for H, b in goal(_mode_name(m)))
+                                 for box in _initial_sets(linear, raw))
 
     outside = [m for m in product.initial if not starts_inside(m)]
     if not outside:
@@ -1103,13 +1122,14 @@ def check_eventually(model: Model, prop: Property) -> Result:
         raw, chain = product.initial_chains[mode]
         if chain:
             continue
-        x0 = _initial_point(linear, raw)
-        if x0 is None:
-            continue
-        try:
-            run = avoiding_run(mode_of(mode), x0, edges, goal, T)
-        except _Unsupported:
-            continue
+        run = None
+        for x0 in _initial_points(linear, raw):
+            try:
+                run = avoiding_run(mode_of(mode), x0, edges, goal, T)
+            except _Unsupported:
+                run = None
+            if run is not None:
+                break
         if run is None:
             continue
         last, when = run["entries"][-1][0], run["end_s"]

@@ -147,7 +147,8 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     edges = [v.origin[1] for v in chain[1:]]
     linears = [m.linear(None) for m in path]
     dt = piece.delta if piece.delta > 0 else 0.01
-    x0 = np.asarray(starts[chain[0].mode].center, dtype=float)
+    initial = starts[chain[0].mode]             # Init in the first mode: their union
+    x0 = np.asarray(initial[0].center, dtype=float)
     late = min(piece.start_high - piece.start_low, (len(chain) - 1) * LATE_STEPS * dt)
     reach = piece.span(last)[1] if piece.delta > 0 else dt     # the end of set ``last``
     span = min(entries[-1] + late + reach + max(piece.delta, dt), horizon) - entries[-1]
@@ -159,10 +160,11 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
             _append(nominal[j], entries[j], end, np.zeros(mode.U.G.shape[1]))
         status, run = _run(path, edges, entries, nominal, row, x0, dt)
     earliest = 0.0 if aim is None or piece.delta == 0 else piece.span(aim)[0]
-    plan, T, worst = worst_disturbance(linears, edges, entries, a, x0, span, dt, earliest,
-                                       starts[chain[0].mode])
+    plan, T, worst, chosen = worst_disturbance(linears, edges, entries, a, x0, span, dt,
+                                               earliest, initial)
     # from the initial state that makes a.x(T) largest, then (its jumps' guards may not
-    # hold from there) from the centre
+    # hold from there) from the centre of its initial set
+    x0 = np.asarray(chosen.center, dtype=float)
     for start in ([worst, x0] if np.any(worst != x0) else [x0]):
         if status != "found":
             status, run = _run(path, edges, entries, plan, row, start, dt)
@@ -349,20 +351,22 @@ def _entry_state(linears, edges, entries, x0, cell):
 
 
 def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
-                      earliest: float = 0.0, initial=None):
+                      earliest: float = 0.0, initial: list | None = None):
     """The bang-bang disturbance over the whole run that makes a.x(T) largest for the
     linear flows, T (from the last entry, on the dt grid in (earliest, span]), and the
-    initial state in ``initial`` (a set with a support vector; None: x0) that does.
+    initial state in the union of the sets ``initial`` (each with a support vector;
+    None: x0) that does.
 
     With W the effect at the last entry of each earlier cell's disturbance and P the
     map from the initial state to the state there (one backward pass), a.x(T) for
     T = K dt is a.x_free(T) + sum_k<K |a Phi^k Gamma| + sum |a Phi^K W|, plus, for an
-    initial state in ``initial`` rather than x0, at most rho(d, initial) - d.x0 with
-    d = a Phi^K P; so every K is scored at the cost of a product with W; the cells then
-    take xi = sign of their adjoint's product with Gamma, the initial state is the
-    support vector along d, and the disturbance is at its centre from T to span (the
-    model's own flows may pass the limit later than their linear parts). Returns (plan,
-    T, initial state), the plan per visit as cells (from, to, xi)."""
+    initial state in a set S of ``initial`` rather than x0, at most rho(d, S) - d.x0
+    with d = a Phi^K P; so every K is scored at the cost of a product with W; the cells
+    then take xi = sign of their adjoint's product with Gamma, the initial state is the
+    support vector along d of the set where rho(d, S) is largest, and the disturbance
+    is at its centre from T to span (the model's own flows may pass the limit later
+    than their linear parts). Returns (plan, T, initial state, its set), the plan per
+    visit as cells (from, to, xi)."""
     cell = _Cells()
     n = x0.size
     x = _entry_state(linears, edges, entries, x0, cell)
@@ -386,13 +390,16 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
         value = float(a @ x) + gain + float(np.abs(row @ W).sum())
         if initial is not None:
             d = row @ transition
-            value += initial.support_function(d) - float(d @ x0)
+            value += max(S.support_function(d) for S in initial) - float(d @ x0)
         if value > best[0] and K >= first:
             best = (value, K)
     K = best[1]
     entry_row = powers[K - 1] @ Phi
-    start = x0 if initial is None else np.asarray(
-        initial.support_vector(entry_row @ transition), dtype=float)
+    chosen, start = None, x0
+    if initial is not None:
+        d = entry_row @ transition
+        chosen = max(initial, key=lambda S: S.support_function(d))
+        start = np.asarray(chosen.support_vector(d), dtype=float)
     last = np.zeros((K, Gamma.shape[1]))
     for k in range(K):                # the cell K-1-k sees a Phi^k Gamma
         last[K - 1 - k] = np.where(powers[k] @ Gamma >= 0, 1.0, -1.0)
@@ -402,7 +409,7 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
     for k in range(K):
         _append(plan[-1], entries[-1] + k * dt, entries[-1] + (k + 1) * dt, last[k])
     _append(plan[-1], entries[-1] + K * dt, entries[-1] + span, np.zeros(Gamma.shape[1]))
-    return plan, K * dt, start
+    return plan, K * dt, start, chosen
 
 
 class _Program:

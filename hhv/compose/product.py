@@ -890,13 +890,24 @@ def composed_invariant(system: System, mode: ModeTuple) -> list[tuple[str, Atom,
     return found
 
 
-def _path_rows(system: System, initial: ModeTuple,
+def initial_conditions(system: System, mode: ModeTuple) -> list[tuple]:
+    """Init in the product mode, as the combinations of the components' `initial`
+    declarations of their modes (one InitialCondition per component in each). A
+    component may declare its mode more than once (docs/language.md 5.6), so Init
+    there is the union of the combinations' sets: a property of every initial state
+    must hold in each combination, a run needs one."""
+    return list(itertools.product(*([c for c in a.init if c.mode == mode[i]]
+                                    for i, a in enumerate(system.components))))
+
+
+def _path_rows(system: System, initial: ModeTuple, conditions: tuple,
                edges: Iterable[ProductEdge]) -> tuple[_Rows, _Rows]:
-    """The constraints of starting in ``initial`` and taking ``edges`` at once.
+    """The constraints of starting in ``initial`` from the combination ``conditions``
+    of :func:`initial_conditions` and taking ``edges`` at once.
 
     Returns (domain, path) over the product's variables at time 0: domain is
-    Init, the initial mode's invariant and the disturbance bounds; path is every
-    guard and every target invariant on the way, each read after the resets
+    that part of Init, the initial mode's invariant and the disturbance bounds; path
+    is every guard and every target invariant on the way, each read after the resets
     before it.
     """
     context = _Context(system)
@@ -906,7 +917,7 @@ def _path_rows(system: System, initial: ModeTuple,
         def here(e: Expr, i=i) -> Expr:
             return context.qualified(i, e, initial)
 
-        condition = next(c for c in a.init if c.mode == initial[i])
+        condition = conditions[i]
         for state, bound in condition.sets.items():
             s = a.state(state)
             var = Var((s.dim, 1), None, state, VarKind.STATE, s.dim)
@@ -950,8 +961,21 @@ def zero_time_run(system: System, initial: ModeTuple,
     """Can the product start in ``initial`` and take ``edges`` one after the other at
     time 0? Nonempty when some initial state (and input value) satisfies Init, every
     invariant on the way and every guard, each read after the resets before it;
-    its point is then the initial state of a run that replays the path."""
-    domain, path = _path_rows(system, initial, edges)
+    its point is then the initial state of a run that replays the path. Init is a
+    union (:func:`initial_conditions`): the first part that decides nonempty answers,
+    else an undecided part, else empty."""
+    edges = list(edges)
+    found = []
+    for conditions in initial_conditions(system, initial):
+        found.append(_zero_time_run(system, initial, conditions, edges))
+        if found[-1].status is Emptiness.NONEMPTY:
+            return found[-1]
+    return next((d for d in found if d.status is Emptiness.UNDECIDED), found[-1])
+
+
+def _zero_time_run(system: System, initial: ModeTuple, conditions: tuple,
+                   edges: list[ProductEdge]) -> Decision:
+    domain, path = _path_rows(system, initial, conditions, edges)
     rows = _Rows(domain.variables, domain.rows + path.rows, domain.equalities + path.equalities,
                  domain.undecided + path.undecided)
     decision = rows.decide()
@@ -972,17 +996,20 @@ def enabled_throughout_init(system: System, initial: ModeTuple,
     the domain of :func:`_path_rows` (Init within the initial invariant, any
     disturbance in its bound): for each constraint ``a x < b`` (or ``<=``) the LP
     finds the domain with ``a x >= b`` (or ``>``) empty. A constraint that reads a
-    free input, or a set that is not a point or box, gives False.
+    free input, or a set that is not a point or box, gives False. Init is a union
+    (:func:`initial_conditions`): every part must pass.
     """
-    domain, path = _path_rows(system, initial, edges)
-    if domain.undecided or path.undecided or path.equalities:
-        return False
-    base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
-    for a, b, strict in path.rows:
-        violated = LinearSystem(np.vstack([base.A, -a[None, :]]), np.append(base.b, -b),
-                                np.append(base.strict, not strict), base.E, base.f)
-        if violated.decide().status is not Emptiness.EMPTY:
+    edges = list(edges)
+    for conditions in initial_conditions(system, initial):
+        domain, path = _path_rows(system, initial, conditions, edges)
+        if domain.undecided or path.undecided or path.equalities:
             return False
+        base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
+        for a, b, strict in path.rows:
+            violated = LinearSystem(np.vstack([base.A, -a[None, :]]), np.append(base.b, -b),
+                                    np.append(base.strict, not strict), base.E, base.f)
+            if violated.decide().status is not Emptiness.EMPTY:
+                return False
     return True
 
 

@@ -797,3 +797,43 @@ property p on S: always P.x.p < 1.05 with { horizon = 3 [s]; step = 0.01 [s]; };
                         x, rtol=1e-11, atol=1e-12)
         x = sol.y[:, -1]
     assert x[0] >= 1.05 - 1e-6, x
+
+
+# Found by an audit: Init is the union of an automaton's `initial` declarations, and the
+# same mode may be declared more than once (docs/language.md 5.6); the analyses once
+# read only the first declaration of a mode, so a property broken only from a later one
+# was proved.
+TWO_INITIALS = """\
+automaton U {
+  state x;
+  mode m { flow { der(x) = 0; } }
+  mode stop { flow { der(x) = 0; } }
+  initial m { FIRST }
+  initial m { SECOND }
+  edge m -> stop when x <= 2;
+}
+automaton B { mode n { } initial n { } }
+system S = U || B;
+property low on S: always U.x <= 1 with { horizon = 2 [s]; step = 0.01 [s]; };
+property never_high on S: never U.x >= 4 with { horizon = 2 [s]; step = 0.01 [s]; };
+property soon on S: eventually U.x <= 0.5 within 0.1 [s];
+property stuck on S: deadlock_free except U in stop;
+"""
+
+
+@pytest.mark.parametrize("order", ["small first", "large first"])
+def test_every_initial_declaration_of_a_mode_is_part_of_init(tmp_path, order):
+    """x(0) in [0, 0.1] or x(0) = 5, and nothing moves in m: from 5, `low`, `never_high`
+    and `soon` fail at once; whatever the order of the declarations, they are violated,
+    with witnesses from x = 5. `stuck` is not proved: from x = 5 the only edge out of m
+    (x <= 2) can never be taken, and m is a start mode where nothing moves, whose edges
+    are checked on the whole of Init."""
+    small, large = "x in box(0, 0.1);", "x in point(5);"
+    first, second = (small, large) if order == "small first" else (large, small)
+    path = tmp_path / "two.hhv"
+    path.write_text(TWO_INITIALS.replace("FIRST", first).replace("SECOND", second))
+    results = {r.property.split(".")[-1]: r for r in check_file(path)}
+    for name in ("low", "never_high", "soon"):
+        assert results[name].verdict is Verdict.VIOLATED, (name, results[name].message)
+        assert results[name].witness["initial_state"][0] == pytest.approx(5.0), name
+    assert results["stuck"].verdict is not Verdict.PROVED, results["stuck"].message
