@@ -55,7 +55,7 @@ from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form
 from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKind, \
     conjuncts
 from hhv.model.system import Model
-from hhv.reach.enclosure import FlowEnclosure, NotEnclosable
+from hhv.reach.enclosure import FlowEnclosure, NotEnclosable, Unbounded
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid, supports
 from hhv.sets import Box, Zonotope, to_zonotope
 
@@ -322,7 +322,10 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
 
     for round_ in range(ROUNDS):
         if round_:
-            linear = [m.linear(assumed.get(m.name)) for m in modes]
+            try:
+                linear = [m.linear(assumed.get(m.name)) for m in modes]
+            except Unbounded as reason:
+                return None, round_ + 1, f"the remainder is unbounded: {reason}"
             flowpipe = reach_hybrid(linear, edges, initial, horizon, step,
                                     max_jumps=MAX_JUMPS, stop=too_wide)
         else:
@@ -497,10 +500,14 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
         if chain:
             raise _Unsupported("the system starts with a chain of instantaneous edges")
         initial += [(_mode_name(mode), box) for box in _initial_sets(linear, raw)]
-    if small_angle:
-        modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts) for m in modes]
-    probe = reach_hybrid([m.linear(None) for m in modes], edges, initial, horizon, step,
-                         max_jumps=MAX_JUMPS)
+    try:
+        if small_angle:
+            modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts)
+                     for m in modes]
+        linears = [m.linear(None) for m in modes]
+    except Unbounded as reason:
+        raise _Unsupported(f"the flow at zero arguments: {reason}") from None
+    probe = reach_hybrid(linears, edges, initial, horizon, step, max_jumps=MAX_JUMPS)
     analysis = _Analysis(modes, edges, initial, horizon, step, probe)
     _CACHE.clear()                    # keep one run: the sets can be large
     _CACHE[key] = (model, analysis)
@@ -701,7 +708,7 @@ def check_always(model: Model, prop: Property) -> Result:
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
                        f"the enclosure of the nonlinear terms did not close in {rounds} "
-                       f"assume-guarantee rounds: {why}. The remainder is bounded over "
+                       f"assume-guarantee rounds: {why}. The remainder depends on "
                        "these ranges: smaller ones (smaller disturbance bounds or initial "
                        "sets) shrink it; no simulated witness of a violation was found. "
                        "The certificate gives the small-angle model's bound of each "

@@ -44,6 +44,11 @@ class NotEnclosable(Exception):
     """The polynomial has an atom or a form that this enclosure cannot bound."""
 
 
+class Unbounded(Exception):
+    """An atom's argument range leaves the atom's domain or reaches a pole (sqrt of a
+    negative number, tan at pi/2): no finite remainder or centre."""
+
+
 @dataclass(frozen=True)
 class Form:
     """The linear function a.x + b of the stacked states x, scaled so that
@@ -90,7 +95,11 @@ class FlowEnclosure:
             for atom in polynomial.atoms():
                 if atom.function not in _INTERVAL:
                     raise NotEnclosable(f"{atom.function} has no interval enclosure here")
-                self.arguments[atom] = self._form(atom.argument, 0)
+                form = self._form(atom.argument, 0)
+                if form is None:
+                    raise NotEnclosable(f"the argument of {atom.function} does not "
+                                        "depend on the states (write it as a constant)")
+                self.arguments[atom] = form
             for monomial, coefficient in polynomial.terms.items():
                 if monomial:
                     self.rows.append((offset, monomial, coefficient))
@@ -184,7 +193,12 @@ class FlowEnclosure:
             else:
                 low, high = self._argument_range(atom, ranges)
                 argument = 0.5 * (low + high)
-            found[atom] = float(_POINT[atom.function](argument))
+            with np.errstate(all="ignore"):
+                value = float(_POINT[atom.function](argument))
+            if not np.isfinite(value):
+                raise Unbounded(f"{atom.function} at {argument:.4g}, the centre of its "
+                                "argument's range, is not a finite number")
+            found[atom] = value
         return found
 
     def linear_part(self, n: int, centre: dict[Atom, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -203,8 +217,14 @@ class FlowEnclosure:
         """(low, high) of the remainder box R over the states where every form lies
         in ``ranges`` (form key -> (low, high)), outward rounded."""
         total = [iv.mpf(0) for _ in range(n)]
-        atoms = {a: _INTERVAL[a.function](iv.mpf(list(self._argument_range(a, ranges))))
-                 for a in self.arguments}
+        atoms = {}
+        for a in self.arguments:
+            low, high = self._argument_range(a, ranges)
+            try:
+                atoms[a] = _INTERVAL[a.function](iv.mpf([low, high]))
+            except (ValueError, ZeroDivisionError):     # mpmath's ComplexResult included
+                raise Unbounded(f"{a.function} over [{low:.4g}, {high:.4g}] leaves its "
+                                "domain") from None
         for offset, monomial, coefficient in self.rows:
             product = iv.mpf(1)
             for atom in monomial:
@@ -219,4 +239,9 @@ class FlowEnclosure:
                     value = factor * _scaled_interval(ranges[form.key], s)
                 total[offset + i] += value
         # iv works at double precision, so its endpoints are floats, rounded outwards
-        return (np.array([float(t.a) for t in total]), np.array([float(t.b) for t in total]))
+        low = np.array([float(t.a) for t in total])
+        high = np.array([float(t.b) for t in total])
+        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+            raise Unbounded("an atom reaches a pole over its argument's range (tan at "
+                            "pi/2) or a term is unbounded")
+        return low, high

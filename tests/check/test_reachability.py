@@ -837,3 +837,31 @@ def test_every_initial_declaration_of_a_mode_is_part_of_init(tmp_path, order):
         assert results[name].verdict is Verdict.VIOLATED, (name, results[name].message)
         assert results[name].witness["initial_state"][0] == pytest.approx(5.0), name
     assert results["stuck"].verdict is not Verdict.PROVED, results["stuck"].message
+
+
+@pytest.mark.parametrize("flow, start, reason", [
+    # found by an audit: each raised an internal error
+    ("der(p.x) = tan(p.th); der(p.th) = w;", "[0; 1.3], [0.1; 1.5]", "pole"),
+    ("der(p.x) = sqrt(p.th); der(p.th) = -p.th;", "[0; 0], [0.1; 0.5]", "leaves its domain"),
+    ("der(p.x) = sin(p.th - p.th + 1) * p.x; der(p.th) = 0;", "[0; 0], [0.1; 0.5]",
+     "does not depend on the states"),
+])
+def test_an_atom_that_cannot_be_enclosed_gives_unknown_with_the_reason(tmp_path, flow,
+                                                                         start, reason):
+    """tan over a range that reaches pi/2, sqrt over a range that the widened
+    assumption takes below 0 (the sets reach 0), an atom whose argument is a constant:
+    the verdict is unknown and says why."""
+    path = tmp_path / "atom.hhv"
+    path.write_text(f"""\
+automaton U {{
+  state p (x, th);
+  input disturbance w in box(-0.1, 0.1);
+  mode m {{ flow {{ {flow} }} }}
+  initial m {{ p in box({start}); }}
+}}
+automaton B {{ mode n {{ }} initial n {{ }} }}
+system S = U || B;
+property p on S: always U.p.x <= 10 with {{ horizon = 2 [s]; }};
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN and reason in result.message, result.message
