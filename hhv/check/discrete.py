@@ -275,10 +275,13 @@ def _replay(system: System, product: Product, kripke: _Kripke,
             path: list[ModeTuple], along: list[ProductEdge] | None = None) -> dict | None:
     """The zero-time run that takes ``path`` (by the edges ``along`` it, else by
     :func:`_edges_along`), as a witness, or None if none is found."""
-    raw_initial, chain = product.initial_chains[path[0]]
-    edges = list(chain) + (along if along is not None else _edges_along(kripke, path))
-    decision = zero_time_run(system, raw_initial, edges)
-    if decision.status is not Emptiness.NONEMPTY:
+    rest = along if along is not None else _edges_along(kripke, path)
+    for raw_initial, chain in product.initial_chains[path[0]]:
+        edges = list(chain) + rest
+        decision = zero_time_run(system, raw_initial, edges)
+        if decision.status is Emptiness.NONEMPTY:
+            break
+    else:
         return None
     layout = variable_layout(system)
     point, offset, state = decision.point, 0, {}
@@ -302,10 +305,11 @@ def _enabled_at_start(system: System, product: Product, kripke: _Kripke, mode: M
     of ``edges`` enabled from every initial state? (Its states are then exactly Init's.)"""
     if mode not in product.initial or kripke.pred[mode] != {mode}:
         return False
-    raw_initial, chain = product.initial_chains[mode]
-    if chain or not is_frozen(system, mode):
-        return False
-    return any(enabled_throughout_init(system, raw_initial, [e]) for e in edges)
+    entries = product.initial_chains[mode]
+    if any(chain for _raw, chain in entries) or not is_frozen(system, mode):
+        return False                  # entered through resets: its states are not Init's
+    return all(any(enabled_throughout_init(system, raw, [e]) for e in edges)
+               for raw, _chain in entries)
 
 
 _SIMULATED = ("simulated from the centre of the initial set with every disturbance at the "

@@ -57,7 +57,7 @@ from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKi
 from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable, Unbounded
 from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid, supports
-from hhv.sets import Box, Zonotope, to_zonotope
+from hhv.sets import Box, Zonotope, intersect_each, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
 LIVENESS = "simulated run (bounded liveness)"
@@ -184,6 +184,18 @@ class _Linearised:
             if strict is not None:
                 strict += [atom.op in ("<", ">")] * len(rows)
         return found
+
+    def path_edge(self, steps, exact: bool = False) -> LinearEdge:
+        """The product edges ``steps``, taken one after the other at one instant, as
+        one guarded affine jump (each guard pulled back through the resets before it)."""
+        M, offset = np.eye(self.n), np.zeros(self.n)
+        guard: list[tuple[np.ndarray, float]] = []
+        for step in steps:
+            jump = self.edge(step, exact)
+            guard += [(a @ M, b - a @ offset) for a, b in jump.guard]
+            M, offset = jump.M @ M, jump.M @ offset + jump.c
+        return LinearEdge(_mode_name(steps[0].source), _mode_name(steps[-1].target),
+                          tuple(guard), M, offset)
 
     def edge(self, edge: ProductEdge, exact: bool = False) -> LinearEdge:
         """The chain of ``edge`` as one guarded affine jump. ``exact``: every guard atom
@@ -417,20 +429,16 @@ class _Analysis:
     horizon: float
     step: float
     probe: object
+    starts: dict[str, list]
+    """The parts of Init in each initial mode that no edge at time 0 leads to (a
+    witness starts in one of them; the states entered through a chain at time 0 are
+    in ``initial`` only)."""
     _enclosed: tuple | None = None
     _zero_inside: bool | None = None
 
     @functools.cached_property
     def by_name(self) -> dict[str, _Mode]:
         return {m.name: m for m in self.modes}
-
-    @functools.cached_property
-    def starts(self) -> dict[str, list]:
-        """The initial sets of each initial mode (Init there is their union)."""
-        found: dict[str, list] = {}
-        for name, region in self.initial:
-            found.setdefault(name, []).append(region)
-        return found
 
     @property
     def enclosing(self) -> bool:
@@ -494,12 +502,13 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
         invariant = [(a, b) for a, b in invariant if _row_key(a, b) not in requirements]
         modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure, mode))
     edges = [linear.edge(e) for e in product.edges]
-    initial = []
+    initial, starts = [], {}
     for mode in product.initial:
-        raw, chain = product.initial_chains[mode]
-        if chain:
-            raise _Unsupported("the system starts with a chain of instantaneous edges")
-        initial += [(_mode_name(mode), box) for box in _initial_sets(linear, raw)]
+        for raw, chain in product.initial_chains[mode]:
+            regions = _entered(linear, raw, chain)
+            initial += [(_mode_name(mode), region) for region in regions]
+            if not chain:
+                starts.setdefault(_mode_name(mode), []).extend(regions)
     try:
         if small_angle:
             modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts)
@@ -508,7 +517,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     except Unbounded as reason:
         raise _Unsupported(f"the flow at zero arguments: {reason}") from None
     probe = reach_hybrid(linears, edges, initial, horizon, step, max_jumps=MAX_JUMPS)
-    analysis = _Analysis(modes, edges, initial, horizon, step, probe)
+    analysis = _Analysis(modes, edges, initial, horizon, step, probe, starts)
     _CACHE.clear()                    # keep one run: the sets can be large
     _CACHE[key] = (model, analysis)
     return analysis
@@ -786,9 +795,7 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
     try:
         linear = _Linearised(model, prop)
         product = analysed_product(linear.system)
-        raw, chain = product.initial_chains[path[0]]
-        if chain:
-            return None
+        raws = [raw for raw, chain in product.initial_chains[path[0]] if not chain]
         modes = [_path_mode(linear, m) for m in path]
         jumps = [linear.edge(e, exact=True) for e in edges]
         loops = []
@@ -801,7 +808,7 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
                         loops[-1].append(loop)
     except _Unsupported:
         return None
-    for x0 in _initial_points(linear, raw):
+    for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
         entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
         if entries is not None:
             return _centred_run(linear, x0, entries, entries[-1][1],
@@ -845,6 +852,20 @@ def _initial_points(linear: _Linearised, mode) -> list[np.ndarray]:
                for state, bound in condition.sets.items()):
             points.append(x0)
     return points
+
+
+def _entered(linear: _Linearised, raw, chain) -> list[Zonotope]:
+    """The states in which the initial mode is entered from the initial mode ``raw``
+    of the uncollapsed product through ``chain`` (the edges taken at time 0): each
+    part of Init in ``raw``, cut by the chain's guards and mapped by its resets."""
+    boxes = [to_zonotope(box) for box in _initial_sets(linear, raw)]
+    if not chain:
+        return boxes
+    jump = linear.path_edge(chain)
+    H, b = (np.array([a for a, _b in jump.guard]).reshape(-1, linear.n),
+            np.array([b for _a, b in jump.guard], dtype=float))
+    cut = intersect_each(boxes, H, b) if b.size else boxes
+    return [Zonotope(jump.M @ z.c + jump.c, jump.M @ z.G) for z in cut if z is not None]
 
 
 def _initial_sets(linear: _Linearised, mode) -> list[Box]:
@@ -1092,10 +1113,10 @@ def check_eventually(model: Model, prop: Property) -> Result:
         return [(r.H, r.b) for r in regions if r.modes is None or name in r.modes]
 
     def starts_inside(m) -> bool:
-        raw, jumps = product.initial_chains[m]
-        return not jumps and all(any(_strictly_inside(H, b, box)
-                                     for H, b in goal(_mode_name(m)))
-                                 for box in _initial_sets(linear, raw))
+        return all(not jumps and all(any(_strictly_inside(H, b, box)
+                                         for H, b in goal(_mode_name(m)))
+                                     for box in _initial_sets(linear, raw))
+                   for raw, jumps in product.initial_chains[m])
 
     outside = [m for m in product.initial if not starts_inside(m)]
     if not outside:
@@ -1126,11 +1147,9 @@ def check_eventually(model: Model, prop: Property) -> Result:
         return exact, out
 
     for mode in outside:
-        raw, chain = product.initial_chains[mode]
-        if chain:
-            continue
         run = None
-        for x0 in _initial_points(linear, raw):
+        raws = [raw for raw, chain in product.initial_chains[mode] if not chain]
+        for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
             try:
                 run = avoiding_run(mode_of(mode), x0, edges, goal, T)
             except _Unsupported:

@@ -147,7 +147,9 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     edges = [v.origin[1] for v in chain[1:]]
     linears = [m.linear(None) for m in path]
     dt = piece.delta if piece.delta > 0 else 0.01
-    initial = starts[chain[0].mode]             # Init in the first mode: their union
+    initial = starts.get(chain[0].mode)     # Init in the first mode: their union
+    if not initial:
+        return None            # entered only through edges at time 0: not searched here
     x0 = np.asarray(initial[0].center, dtype=float)
     late = min(piece.start_high - piece.start_low, (len(chain) - 1) * LATE_STEPS * dt)
     reach = piece.span(last)[1] if piece.delta > 0 else dt     # the end of set ``last``

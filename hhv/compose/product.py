@@ -159,10 +159,11 @@ class Product:
     full_size: int = 0
     time_s: float = 0.0
     lp_solved: int = 0
-    #: For each initial mode: the initial mode of the uncollapsed product it comes
-    #: from and the chain of edges (at time 0) that leads from there to it.
-    initial_chains: dict[ModeTuple, tuple[ModeTuple, tuple[ProductEdge, ...]]] = field(
-        default_factory=dict)
+    #: For each initial mode, every way it is entered at time 0: (the initial mode of
+    #: the uncollapsed product it comes from, the chain of edges from there to it; empty
+    #: when it is that mode). Init in the initial mode is the union over all of them.
+    initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = \
+        field(default_factory=dict)
 
     def graph(self) -> nx.MultiDiGraph:
         """The product as a networkx graph; each edge carries its ProductEdge as ``edge``."""
@@ -774,13 +775,13 @@ def _collapse(product: Product) -> Product:
 
     reach = {t: chains(t) for t in transient}
     initial: list[ModeTuple] = []
-    initial_chains: dict[ModeTuple, tuple[ModeTuple, tuple[ProductEdge, ...]]] = {}
+    initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = {}
     for mode in product.initial:
         found = [(mode, ())] if product.modes[mode] is None else reach[mode]
         for target, chain in found:
             if target not in initial:
                 initial.append(target)
-                initial_chains[target] = (mode, chain)
+            initial_chains.setdefault(target, []).append((mode, chain))
     edges: list[ProductEdge] = []
     for edge in product.edges:
         if product.modes[edge.source] is not None:

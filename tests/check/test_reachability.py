@@ -865,3 +865,39 @@ property p on S: always U.p.x <= 10 with {{ horizon = 2 [s]; }};
 """)
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN and reason in result.message, result.message
+
+
+# An initial mode entered both directly and through an urgent edge at time 0: the
+# collapsed product once kept only the first way in (here the direct one), so the
+# states that the edge's reset puts there were left out of the sets and `low` was proved.
+ENTERED_AT_ONCE = """\
+automaton L {
+  output event e = mode;
+  mode s0 { }
+  mode s1 { }
+  initial s1 { }
+}
+automaton F {
+  state x;
+  input event e : {s0, s1};
+  mode f0 { flow { der(x) = 0; } }
+  mode f1 { flow { der(x) = 0; } }
+  initial f1 { x in point(0); }
+  initial f0 { x in point(0); }
+  edge f0 -> f1 on s1 reset { x := x + 10; };
+}
+system S = L || F;
+property low on S: always F.x < 5 with { horizon = 1 [s]; step = 0.1 [s]; };
+property high on S: always F.x < 20 with { horizon = 1 [s]; step = 0.1 [s]; };
+"""
+
+
+def test_every_way_into_an_initial_mode_at_time_0_is_in_its_sets(tmp_path):
+    """(s1, f0) is transient: F takes f0 -> f1 at once, with x := 10. So x is 0 or 10
+    in (s1, f1): `low` fails (not proved), `high` holds with a margin of 10."""
+    path = tmp_path / "at_once.hhv"
+    path.write_text(ENTERED_AT_ONCE)
+    results = {r.property.split(".")[-1]: r for r in check_file(path)}
+    assert results["low"].verdict is not Verdict.PROVED, results["low"].message
+    assert results["high"].verdict is Verdict.PROVED, results["high"].message
+    assert results["high"].margin == pytest.approx(10.0, abs=1e-6)
