@@ -324,8 +324,10 @@ class ExprBuilder:
         return int(value[0, 0])
 
     def _size(self, rows: int, cols: int, span: ast.Span):
-        if rows * cols > MAX_ELEMENTS:
-            _fail(Code.TOO_LARGE, f"a {rows:.3g}x{cols:.3g} matrix exceeds {MAX_ELEMENTS} entries",
+        # each side too: a 1e20 x 0 matrix has no entries, but numpy cannot make it
+        if rows * cols > MAX_ELEMENTS or max(rows, cols) > MAX_ELEMENTS:
+            _fail(Code.TOO_LARGE, f"a {rows:.3g}x{cols:.3g} matrix exceeds {MAX_ELEMENTS} entries "
+                  "(or rows, or columns)",
                   span)
 
     def _call(self, node: ast.Call):

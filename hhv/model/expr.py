@@ -484,7 +484,9 @@ def _product(a, b):
     if not a_var and not b_var:
         return ma * mb if ma.shape == (1, 1) or mb.shape == (1, 1) else ma @ mb
     if b_var:
-        return b.scaled(ma)          # constant @ affine column, or a scalar times it
+        if ma.shape == (1, 1) or ma.shape[1] == b.rows:
+            return b.scaled(ma)      # constant @ affine column, or a scalar times it
+        return None                  # a matrix times a scalar form: not a column
     if mb.shape == (1, 1) or (a.rows == 1 and mb.shape[1] == 1):
         return a.scaled(mb)          # affine times a scalar, or a scalar affine times a column
     return None

@@ -171,7 +171,8 @@ system S = P || C;
         times and disturbance, checking that each jump's guard holds where it is taken
         and that each mode's invariant holds on the way (independently of hhv)."""
         x = np.array(witness["initial_state"], dtype=float)
-        assert np.all(np.abs(x - self.x0) <= self.radius + 1e-12)
+        # in the spec's box, whose corners are printed with 9 decimals
+        assert np.all(np.abs(x - self.x0) <= self.radius + 1e-9)
         visits = witness["run"]
         ends = [float(v["from_s"]) for v in visits[1:]] + [float(witness["time_s"])]
         held = [(float(s["from_s"]), s["xi"][0]) for s in witness["disturbance"]]

@@ -232,3 +232,11 @@ def test_a_huge_product_is_refused_before_it_is_computed(tmp_path):
 def test_long_sums_load(tmp_path):
     model = _load_text(tmp_path, "const a = " + "1 + " * 1000 + "1;\n")
     assert model.automata == ()
+
+
+def test_a_matrix_with_no_entries_but_a_huge_side_is_refused(tmp_path):
+    from hhv.errors import Code, SpecError
+
+    with pytest.raises(SpecError) as error:
+        _load_text(tmp_path, "const z = zeros(1e20, 0);\n")
+    assert error.value.diagnostics[0].code == Code.TOO_LARGE

@@ -50,3 +50,13 @@ def test_evaluate_matches_numpy():
     expr = E.Mul((1, 1), None, E.Apply((1, 1), None, "cos", theta), const(2.0))
     assert np.isclose(E.evaluate(expr, {"a": [np.pi / 3]})[0, 0], 1.0)
     assert E.variables(expr) == {"a"}
+
+
+def test_a_matrix_times_a_scalar_form_is_not_taken_for_a_column():
+    """eye(2) * x.a is a matrix whose entries are affine, not a column of affine
+    functions: atom_polynomial says None (it once raised a shape error), and a column
+    times the scalar form stays a column."""
+    a = var("x", 2, index=0)
+    assert E.atom_polynomial(E.Mul((2, 2), None, const(np.eye(2)), a)) is None
+    column = E.atom_polynomial(E.Mul((2, 1), None, const([[1.0], [2.0]]), a))
+    assert np.array_equal(column.terms[()].coefficients["x"], [[1.0, 0.0], [2.0, 0.0]])
