@@ -347,6 +347,18 @@ def _setup(model: Model, prop: Property, what: str):
     return system, product, _Kripke(product), _abstraction_note(product), f"{METHOD}, {what}"
 
 
+def _dead_end(model: Model, prop: Property, product: Product, start: float,
+              method: str) -> Result | None:
+    """Unknown when some run of the product ends where time cannot pass without
+    reaching a mode where it can (Product.dead_ends): the collapsed product has no
+    mode for its last state, so its paths do not cover that run."""
+    if not product.dead_ends:
+        return None
+    return _result(model, prop, Verdict.UNKNOWN, start, "some run ends at an instant "
+                   f"where time cannot pass ({product.dead_ends[0]}), which the untimed "
+                   "abstraction does not represent", method=method)
+
+
 def _abstraction_note(product: Product) -> str:
     return (f"untimed abstraction: {len(product.modes)} product modes, "
             f"{len(product.edges)} edges, of {product.full_size} mode tuples")
@@ -355,6 +367,9 @@ def _abstraction_note(product: Product) -> str:
 def check_ctl(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "CTL")
+    dead = _dead_end(model, prop, product, start, method)
+    if dead is not None:
+        return dead
     op = _nnf(prop.predicate)
     quantifiers = _quantifiers(op)
     if quantifiers == {"A", "E"}:
@@ -412,6 +427,9 @@ def check_ctl(model: Model, prop: Property) -> Result:
 def check_deadlock_free(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "deadlock")
+    dead = _dead_end(model, prop, product, start, method)
+    if dead is not None:
+        return dead
     exempt = {m for m in kripke.nodes
               if prop.predicate is not None and kripke.holds(prop.predicate, m)}
     outgoing: dict[ModeTuple, list[ProductEdge]] = {m: [] for m in kripke.nodes}
@@ -457,6 +475,9 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
 def check_entering(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "entering")
+    dead = _dead_end(model, prop, product, start, method)
+    if dead is not None:
+        return dead
     required = set(prop.events)
     inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
     at_start = [m for m in product.initial if m in inside]

@@ -490,6 +490,9 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     if cached is not None and cached[0] is model:
         return cached[1]
     product = analysed_product(linear.system)
+    if product.dead_ends:
+        raise _Unsupported(f"some run ends at an instant where time cannot pass "
+                           f"({product.dead_ends[0]})")
     requirements = _requirement_rows(model, linear)
     modes = []
     for mode in product.modes:
@@ -1098,6 +1101,9 @@ def check_eventually(model: Model, prop: Property) -> Result:
     try:
         linear = _Linearised(model, prop)
         product = analysed_product(linear.system)
+        if product.dead_ends:
+            raise _Unsupported(f"some run ends at an instant where time cannot pass "
+                               f"({product.dead_ends[0]})")
         regions = _regions(prop, linear, {_mode_name(m): _Parts(m) for m in product.modes},
                            whole_modes=True)
     except _Unsupported as reason:

@@ -13,9 +13,9 @@ docs/composition.md states the semantics; in short:
   Def. 3.2 writes h_21(v_2, x_2): a component reacting to a command reacts
   to the command of the source mode, so a chain of commands takes a chain of
   product edges, all at the same instant.
-* **Urgency.** An edge fired by a connected discrete input and with no
-  continuous guard is *urgent*: once its trigger holds it must be taken before
-  time passes. A product mode where such an edge is enabled is *transient*
+* **Urgency.** An edge fired by a connected discrete input, whose discrete
+  conditions all read connected inputs and with no continuous guard, is *urgent*:
+  once its trigger holds it must be taken before time passes. A product mode where such an edge is enabled is *transient*
   (zero duration). Every other edge (fired by an external input, or guarded by
   the continuous state) is *spontaneous*: it may be taken. Run to completion:
   in a transient mode every component with an urgent edge takes one, all
@@ -164,6 +164,10 @@ class Product:
     #: when it is that mode). Init in the initial mode is the union over all of them.
     initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = \
         field(default_factory=dict)
+    #: Why some run ends at an instant where time cannot pass, without reaching a mode
+    #: where it can (a time-lock, or a zero-time cycle): the collapse has no mode for
+    #: its last state, so no analysis of the collapsed product covers it.
+    dead_ends: list[str] = field(default_factory=list)
 
     def graph(self) -> nx.MultiDiGraph:
         """The product as a networkx graph; each edge carries its ProductEdge as ``edge``."""
@@ -545,10 +549,13 @@ class Composer:
         disabled = []
         for edge in self._edges_from[i][mode[i]]:
             conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
-            ok, received, internal = True, None, False
+            ok, received, internal, external = True, None, False, False
             for condition in conditions:
                 holds, value = _discrete_ok(context, i, condition, mode)
-                internal = internal or context.is_internal(i, condition.port)
+                if context.is_internal(i, condition.port):
+                    internal = True
+                else:
+                    external = True      # the environment may never send it
                 if condition is edge.trigger:
                     received = value
                 if not holds:
@@ -557,7 +564,8 @@ class Composer:
                     break
             if not ok or (edge.source == edge.target and not edge.reset):
                 continue  # disabled, or an identity self-loop: the same as staying
-            move = Move(a.name, edge, internal and not edge.guard.continuous, received)
+            move = Move(a.name, edge, internal and not external and not edge.guard.continuous,
+                        received)
             (forced if move.urgent else free).append(move)
         return tuple(forced), tuple(free), tuple(disabled), len(disabled)
 
@@ -774,6 +782,7 @@ def _collapse(product: Product) -> Product:
         return sorted(found, key=lambda item: len(item[1]))
 
     reach = {t: chains(t) for t in transient}
+    dead_ends = _dead_ends(product, graph, transient)
     initial: list[ModeTuple] = []
     initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = {}
     for mode in product.initial:
@@ -810,8 +819,28 @@ def _collapse(product: Product) -> Product:
                         {m: None for m in stable}, edges, dropped, counts, notes,
                         product.full_size, product.time_s, product.lp_solved)
     collapsed.initial_chains = initial_chains
+    collapsed.dead_ends = dead_ends
     collapsed.time_s += time.perf_counter() - start
     return collapsed
+
+
+def _dead_ends(product: Product, graph: nx.MultiDiGraph, transient: list) -> list[str]:
+    """The transient modes that a run can enter (at the start, or by an edge from a
+    mode where time passes) and from which it can reach, through transient modes only,
+    one with no edge out (a time-lock) or a cycle (a zero-time loop)."""
+    entered = {m for m in product.initial if m in set(transient)}
+    entered |= {e.target for e in product.edges
+                if product.modes[e.source] is None and product.modes[e.target] is not None}
+    zero_time = graph.subgraph(transient)
+    reachable = set(entered)
+    for m in entered:
+        reachable |= nx.descendants(zero_time, m)
+    found = [f"time-lock in {_label(m)}" for m in reachable if graph.out_degree(m) == 0]
+    region = zero_time.subgraph(reachable)
+    if not nx.is_directed_acyclic_graph(region):
+        cycle = nx.find_cycle(region)
+        found.append("zero-time cycle through " + " -> ".join(_label(u) for u, *_ in cycle))
+    return found
 
 
 def full_product(system: System) -> Product:
@@ -854,7 +883,7 @@ def full_product(system: System) -> Product:
 
 def _statically_urgent(context: _Context, i: int, edge: Edge) -> bool:
     conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
-    return (any(context.is_internal(i, c.port) for c in conditions)
+    return (bool(conditions) and all(context.is_internal(i, c.port) for c in conditions)
             and not edge.guard.continuous)
 
 
