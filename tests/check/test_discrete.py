@@ -239,3 +239,89 @@ def test_bad_discrete_properties(tmp_path, text, code):
         path.write_text(base + text)
         load(path)
     assert info.value.diagnostics[0].code is code
+
+
+# Found by an audit of the discrete properties: each was proved.
+EXTERNAL_AND_CONNECTED = """\
+automaton A {
+  input event g : {go};
+  input event c : {x};
+  mode a1 { }
+  mode a2 { }
+  initial a1 { }
+  edge a1 -> a2 on go when c == x;
+}
+automaton B {
+  output event c : {x};
+  mode b1 { output { c = x; } }
+  initial b1 { }
+}
+system S = A || B;
+property p1 on S: ctl AG A in a2;
+property p2 on S: ctl AG not A in a1;
+"""
+
+TIME_LOCK = """\
+automaton A {
+  input event g : {go};
+  output event e : {s, t};
+  mode a1 { output { e = s; } }
+  mode a2 { output { e = t; } }
+  initial a1 { }
+  edge a1 -> a2 on go;
+}
+automaton B {
+  state x;
+  input event e : {s, t};
+  mode b1 { flow { der(x) = 0; } inv { x >= 0; } }
+  mode b2 { flow { der(x) = 0; } inv { x <= -1; } }
+  initial b1 { x in point(0); }
+  edge b1 -> b2 on t;
+}
+system S = A || B;
+property never_a2 on S: ctl AG not A in a2;
+property low on S: always B.x <= 1 with { horizon = 2; };
+"""
+
+ZERO_TIME_CYCLE = """\
+automaton A {
+  output event e : {k};
+  mode a1 { output { e = k; } }
+  initial a1 { }
+}
+automaton B {
+  input event e : {k};
+  mode b1 { }
+  mode b2 { }
+  initial b1 { }
+  edge b1 -> b2 on k;
+  edge b2 -> b1 on k;
+}
+system S = A || B;
+property p1 on S: ctl AG not A in a1;
+property p2 on S: ctl A in a1 and not A in a1;
+property p3 on S: entering A in a1 requires k;
+"""
+
+
+def test_an_edge_that_needs_an_external_event_is_not_forced(tmp_path):
+    """A's edge needs go from the environment as well as B's x: it is spontaneous, and
+    the run where go never comes stays in a1."""
+    path = tmp_path / "external.hhv"
+    path.write_text(EXTERNAL_AND_CONNECTED)
+    for result in check_file(path):
+        assert result.verdict is Verdict.VIOLATED, (result.property, result.message)
+
+
+@pytest.mark.parametrize("spec", [TIME_LOCK, ZERO_TIME_CYCLE], ids=["time-lock", "zeno"])
+def test_runs_that_end_where_time_cannot_pass_are_not_left_out(tmp_path, spec):
+    """After go, B's urgent edge leads only to an empty invariant: the run is
+    time-locked in (a2, b1), which the collapsed product has no mode for; B's urgent
+    edges on A's constant output loop at time 0 for ever, and the collapsed product
+    is empty. Nothing is proved (universal properties were proved vacuously; `low`
+    holds, but the sets do not cover the time-locked run either, so it is unknown)."""
+    path = tmp_path / "dead_end.hhv"
+    path.write_text(spec)
+    for result in check_file(path):
+        assert result.verdict is Verdict.UNKNOWN, (result.property, result.message)
+        assert "time cannot pass" in result.message
