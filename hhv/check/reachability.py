@@ -1201,9 +1201,9 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
     * be over by T: the window of its last set ends by T;
     * be ended by a clock row of its invariant (a row whose value moves at a fixed rate,
       the same for every state of the visit; :class:`hhv.reach.hybrid.Piece` ``end``)
-      before the horizon, and at that instant some edge must be enabled from every state
-      of the time-point set (its guard and the target's invariant after the reset hold
-      on the whole set);
+      before the horizon, and at that instant some edge that needs no external event must
+      be enabled from every state of the time-point set (its guard and the target's
+      invariant after the reset hold on the whole set);
     * keep every other row of its invariant (all of them, the rows of `always`
       properties included) strictly inside its bound on every set.
     A run that never enters the goal would then be in a set of a visit outside it at
@@ -1246,10 +1246,25 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
             return bad
         if not any(_enabled_everywhere(linear.edge(e, exact=True), mode_of(e.target),
                                        piece.end)
-                   for e in product.edges if e.source == mode):
-            return (f"where a clock ends the visit to {piece.mode}, no edge is enabled from "
-                    "every state")
+                   for e in product.edges
+                   if e.source == mode and not _needs_environment(linear, e)):
+            return (f"where a clock ends the visit to {piece.mode}, no edge that the "
+                    "system takes by itself is enabled from every state")
     return None
+
+
+def _needs_environment(linear: _Linearised, edge: ProductEdge) -> bool:
+    """The product edge waits for the environment: a move of its first step is
+    triggered by, or reads, an input that no component drives (which may never come).
+    The later steps of a chain are urgent, so they read driven inputs only."""
+    first = edge.chain[0] if edge.chain else edge
+    for move in first.moves:
+        i = linear.context.index[move.component]
+        conditions = ([move.edge.trigger] if move.edge.trigger else []) + list(
+            move.edge.guard.discrete)
+        if any(not linear.context.is_internal(i, c.port) for c in conditions):
+            return True
+    return False
 
 
 def _time_lock_row(linear: _Linearised, mode, mode_of, sets: list[Zonotope],

@@ -187,3 +187,25 @@ property home on S: eventually P.x.p > {-r:.6f} and P.x.p < {r:.6f}
             assert result.verdict is not Verdict.PROVED, (trial, result.message)
         proved += result.verdict is Verdict.PROVED
     assert proved >= 5 and stayed_out >= 5, (proved, stayed_out)
+
+
+def test_an_exit_that_needs_an_external_event_does_not_force_the_goal(tmp_path):
+    """a ends at t = 1 and its only edge out needs go from the environment, which may
+    never come: the run time-locked in a at t = 1 avoids b, so `eventually A in b` is
+    not proved (found by an audit: it was, since the edge is enabled from every state)."""
+    path = tmp_path / "external_exit.hhv"
+    path.write_text("""\
+automaton A {
+  state t;
+  input event g : {go};
+  mode a { flow { der(t) = 1; } inv { t <= 1; } }
+  mode b { flow { der(t) = 0; } }
+  initial a { t in point(0); }
+  edge a -> b on go when t >= 1;
+}
+automaton Z { mode z { } initial z { } }
+system S = A || Z;
+property ev on S: eventually A in b within 5;
+""")
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.PROVED, result.message
