@@ -26,7 +26,8 @@ docs/composition.md states the semantics; in short:
   source mode, or when its continuous part (the guards, the source invariant
   and the target invariant after the reset, all after substitution) is empty
   by LP (scipy HiGHS, :mod:`hhv.sets.linear`). A mode is dropped when its
-  invariant is empty. Nonlinear atoms are not decided: the item is kept.
+  invariant is empty, or when a condition of its invariant on a connected input
+  is false there (the driver's output in that mode does not meet it). Nonlinear atoms are not decided: the item is kept.
 * **Collapse.** Transient modes last no time; :meth:`Product.collapsed` removes
   them and joins each chain of edges through them into one edge, which is the
   paper's Figure 14.
@@ -628,8 +629,11 @@ class Composer:
         outside: dict[ModeTuple, str] = {}
         for combination in itertools.product(*(a.init for a in context.automata)):
             mode = tuple(c.mode for c in combination)
-            decision = self._initial_decision(mode, combination)
-            if decision is not None and decision.status is Emptiness.EMPTY:
+            failed = self._discrete_invariant(mode)
+            decision = self._initial_decision(mode, combination) if failed is None else None
+            if failed is not None:
+                outside.setdefault(mode, failed)
+            elif decision is not None and decision.status is Emptiness.EMPTY:
                 outside.setdefault(mode, decision.reason)
             elif mode not in initial:
                 initial.append(mode)
@@ -657,6 +661,14 @@ class Composer:
                     self._drop("edge", _edge_label(mode, target, moves),
                                f"target mode dropped: {rejected[target]}")
                     continue
+                if target not in modes and target not in rejected:
+                    failed = self._discrete_invariant(target)
+                    if failed is not None:
+                        rejected[target] = f"invariant false ({failed})"
+                        self._drop("mode", _label(target), rejected[target])
+                        self._drop("edge", _edge_label(mode, target, moves),
+                                   f"target mode dropped: {rejected[target]}")
+                        continue
                 if target not in modes:
                     decision = self._target_invariant(target, moves)
                     if decision is not None and decision.status is Emptiness.EMPTY:
@@ -685,6 +697,19 @@ class Composer:
                           lp_solved=self.lp_solved)
         product.time_s = time.perf_counter() - start
         return product
+
+    def _discrete_invariant(self, mode: ModeTuple) -> str | None:
+        """Why the discrete part of an invariant is false in the product mode (a
+        condition on a connected input that its driver's output does not meet there),
+        or None. A condition on an external input is the environment's to keep."""
+        for i, a in enumerate(self.context.automata):
+            for condition in a.modes[mode[i]].invariant.discrete:
+                holds, value = _discrete_ok(self.context, i, condition, mode)
+                if not holds:
+                    return (f"{a.name}: {condition.port} "
+                            f"{'has no value' if value is None else 'is ' + value} here; "
+                            f"the invariant needs {_needs(condition)}")
+        return None
 
     def _initial_decision(self, mode: ModeTuple, conditions) -> Decision | None:
         decisions = []

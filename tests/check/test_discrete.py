@@ -325,3 +325,28 @@ def test_runs_that_end_where_time_cannot_pass_are_not_left_out(tmp_path, spec):
     for result in check_file(path):
         assert result.verdict is Verdict.UNKNOWN, (result.property, result.message)
         assert "time cannot pass" in result.message
+
+
+def test_a_condition_on_a_connected_input_in_an_invariant_is_kept(tmp_path):
+    """b2's invariant needs e = x, and A sends y for ever: b2 cannot be entered, so
+    `EF B in b2` is not proved by a run that enters it, and B, stuck in b1, deadlocks
+    (found by an audit: the condition was left out of every decision)."""
+    path = tmp_path / "discrete_invariant.hhv"
+    path.write_text("""\
+automaton A { output event e : {x, y}; mode a1 { output { e = y; } } initial a1 { } }
+automaton B {
+  input event e : {x, y};
+  input event go : {go};
+  mode b1 { }
+  mode b2 { inv { e == x; } }
+  initial b1 { }
+  edge b1 -> b2 on go;
+  edge b2 -> b1 on go;
+}
+system S = A || B;
+property reach_b2 on S: ctl EF B in b2;
+property dl on S: deadlock_free;
+""")
+    results = {r.property.split(".")[-1]: r for r in check_file(path)}
+    assert results["reach_b2"].verdict is Verdict.VIOLATED, results["reach_b2"].message
+    assert results["dl"].verdict is Verdict.VIOLATED, results["dl"].message
