@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 
+import mpmath
 import numpy as np
 from scipy.linalg import expm
 
@@ -165,16 +166,17 @@ def check_bounded(model: Model, prop: Property) -> Result:
                        "asymptotically stable in this mode: no bounded invariant set exists "
                        "under persistent disturbances (for instance when a state integrates "
                        "a velocity)")
-    x_e = np.linalg.solve(loop.A, -(loop.c + loop.E @ w_center))
+    x_exact = _equilibrium(loop.A, -(loop.c + loop.E @ w_center))
+    x_e = np.array([float(v) for v in x_exact])
     rows, report, solver_runs, worst = [], [], [], None
     ellipsoids: dict[bytes, lmi.Certificate] = {}
     for constraint in constraints:
         for form, limit, strict in constraint.bounds():
             rows.append((constraint, loop.matrix(form)[0], limit, strict))
     for constraint, a, limit, strict in rows:
-        room = limit - float(a @ x_e)
-        entry = {"constraint": constraint.text, "limit": limit,
-                 "at_equilibrium": float(a @ x_e)}
+        centre = _at(a, x_exact)
+        room = limit - centre
+        entry = {"constraint": constraint.text, "limit": limit, "at_equilibrium": centre}
         if room < 0 or (strict and room == 0):
             entry.update(verdict="violated", margin=room)
             report.append(entry)
@@ -195,14 +197,15 @@ def check_bounded(model: Model, prop: Property) -> Result:
             ellipsoids[key] = certificate
             solver_runs.append(certificate)
         reach = float(certificate.matrices.get("reach", [np.inf])[0])
-        bound = float(a @ x_e) + reach
+        bound = centre + reach
         slack = 1e-9 * max(1.0, abs(limit))
         entry.update(bound=bound, solver=_solver(certificate), states=int(len(keep)))
         if certificate.verified and bound < limit - slack:
             entry.update(verdict="proved", margin=limit - bound)
         else:
             entry.update(verdict="unknown", margin=None)
-            witness = _worst_case(loop, a, keep, half, w_center, x_e, limit, strict)
+            witness = _worst_case(loop, a, keep, half, w_center, x_e, centre, limit,
+                                  strict)
             if witness is not None:
                 entry.update(verdict="violated", margin=limit - witness["value"])
                 worst = worst or (constraint, witness)
@@ -239,12 +242,27 @@ def check_bounded(model: Model, prop: Property) -> Result:
                    details)
 
 
+def _equilibrium(A: np.ndarray, b: np.ndarray) -> list:
+    """x with A x = b, in 50-digit arithmetic (mpmath): the bounds are centred on the
+    equilibrium, and a double-precision solve of an ill-conditioned loop (a state that
+    a slow pole integrates, A near singular) can be off by orders of magnitude in the
+    very components a constraint reads. Returns mpmath numbers."""
+    with mpmath.workdps(50):
+        return list(mpmath.lu_solve(mpmath.matrix(A.tolist()), mpmath.matrix(b.tolist())))
+
+
+def _at(a: np.ndarray, x: list) -> float:
+    """a'x for the mpmath vector x, summed in 50 digits and rounded once."""
+    with mpmath.workdps(50):
+        return float(mpmath.fsum(mpmath.mpf(float(c)) * v for c, v in zip(a, x) if c))
+
+
 def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
-                w_center: np.ndarray, x_e: np.ndarray, limit: float, strict: bool,
-                horizon: float = 60.0, dt: float = 0.01) -> dict | None:
-    """The bang-bang disturbance that maximises a'x(T) from the equilibrium, simulated
-    exactly for piecewise-constant inputs; a witness if a'x(T) breaks a'x < limit
-    (``strict``) or a'x <= limit."""
+                w_center: np.ndarray, x_e: np.ndarray, centre: float, limit: float,
+                strict: bool, horizon: float = 60.0, dt: float = 0.01) -> dict | None:
+    """The bang-bang disturbance that maximises a'x(T) from the equilibrium x_e (where
+    a'x is ``centre``), simulated exactly for piecewise-constant inputs; a witness if
+    a'x(T) breaks a'x < limit (``strict``) or a'x <= limit."""
     A, E = loop.A[np.ix_(keep, keep)], loop.E[keep]
     n, q = A.shape[0], E.shape[1]
     aug = np.zeros((n + q, n + q))
@@ -259,7 +277,7 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
         g[k] = row @ Gamma
         row = row @ Phi
     cumulative = np.cumsum(np.abs(g) @ half)
-    values = float(a @ x_e) + cumulative
+    values = centre + cumulative
     crossing = np.flatnonzero(values >= limit if strict else values > limit)
     if crossing.size == 0:
         return None
@@ -270,7 +288,7 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
     z = np.zeros(n)
     for j in range(count):
         z = Phi @ z + Gamma @ (inputs[j] - w_center)
-    value = float(a @ x_e + a[keep] @ z)
+    value = centre + float(a[keep] @ z)
     if value < limit or (value == limit and not strict):
         return None
     segments = []

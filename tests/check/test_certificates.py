@@ -266,3 +266,37 @@ def test_bounded_equality_is_not_proved_nor_refuted_at_rest(tmp_path):
     found = results(tmp_path, text)
     for name in ("eq", "le"):
         assert found[name].verdict is Verdict.UNKNOWN, found[name].message
+
+
+def test_the_equilibrium_of_an_ill_conditioned_loop_is_exact(tmp_path):
+    """x.a' = -x.a + 1 + w reads only x.a, so x.a stays within 1 +- 0.1; the other
+    states integrate it through poles at -1e-7 and -1e-9, and a double-precision solve
+    of the whole loop put x.a's equilibrium at 5.16 (found by an audit: both properties
+    were proved). The equilibrium is solved in 50 digits: x.a = 1 there, and both
+    fail at it."""
+    path = tmp_path / "stiff_equilibrium.hhv"
+    path.write_text("""\
+automaton P {
+  state x (a, b, c, d);
+  input disturbance w in box(-0.1, 0.1);
+  mode m {
+    flow {
+      der(x.a) = -x.a + 1 + w;
+      der(x.b) = -19 * x.a - 0.1 * x.b + 86 * x.c - 100 * x.d;
+      der(x.c) = -17 * x.a - 1e-7 * x.c - 53 * x.d - 6;
+      der(x.d) = -13 * x.a - 1e-9 * x.d - 8;
+    }
+  }
+  initial m { x in point([1; 0; 0; 0]); }
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property high on S: bounded P.m P.x.a > 3;
+property band on S: bounded P.m abs(P.x.a - 5) < 1;
+property near on S: bounded P.m abs(P.x.a - 1) < 0.2;
+""")
+    results = {r.property.split(".")[-1]: r for r in check_file(path)}
+    assert results["high"].verdict is Verdict.VIOLATED, results["high"].message
+    assert results["band"].verdict is Verdict.VIOLATED, results["band"].message
+    assert results["near"].verdict is Verdict.PROVED, results["near"].message
+    assert results["near"].certificate["equilibrium"][0] == pytest.approx(1.0, abs=1e-12)
