@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 from hhv import __version__
 from hhv.check.verdict import Report
@@ -125,4 +126,16 @@ def report_text(report: Report) -> str:
 
 
 def dumps(data: dict) -> str:
-    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+    """JSON text; a number that is not finite (a bound that no certificate gives) is
+    written as null, which JSON has, rather than Infinity, which it has not."""
+    return json.dumps(_finite(data), indent=2, allow_nan=False) + "\n"
+
+
+def _finite(value):
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

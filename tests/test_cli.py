@@ -136,3 +136,26 @@ def test_unsupported_property_kinds_are_never_proved(tmp_path):
     # reachability is bounded in time
     assert "horizon" in results[0].message and "horizon" in results[2].message
     assert "every initial mode" in results[3].message   # A starts in m
+
+
+def test_a_bound_that_is_not_finite_is_null_in_json(tmp_path):
+    """No invariant ellipsoid is found (the limit is too close to the disturbance's
+    effect), so the bound is infinite: JSON has no Infinity, and the report writes null
+    (it raised an internal error)."""
+    spec = tmp_path / "inf.hhv"
+    spec.write_text(textwrap.dedent("""\
+        automaton P {
+          state x;
+          input disturbance w in box(-1e-8, 1e-8);
+          mode m { flow { der(x) = -x + w; } }
+          initial m { x in point(0); }
+        }
+        automaton Q { mode n { } initial n { } }
+        system S = P || Q;
+        property b on S: bounded P.m P.x < 1.01e-8;
+        """))
+    out = run("check", "--format", "json", "--allow-unknown", spec)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)["results"][0]
+    assert result["verdict"] == "unknown"
+    assert result["certificate"]["constraints"][0]["bound"] is None

@@ -349,14 +349,22 @@ def _setup(model: Model, prop: Property, what: str):
 
 def _dead_end(model: Model, prop: Property, product: Product, start: float,
               method: str) -> Result | None:
-    """Unknown when some run of the product ends where time cannot pass without
-    reaching a mode where it can (Product.dead_ends): the collapsed product has no
-    mode for its last state, so its paths do not cover that run."""
+    """Unknown when the product has no initial mode (NO_RUN), or some run of it ends
+    where time cannot pass without reaching a mode where it can (Product.dead_ends):
+    the collapsed product has no mode for its last state, so its paths do not cover
+    that run."""
+    if not product.initial:
+        return _result(model, prop, Verdict.UNKNOWN, start, NO_RUN, method=method)
     if not product.dead_ends:
         return None
     return _result(model, prop, Verdict.UNKNOWN, start, "some run ends at an instant "
                    f"where time cannot pass ({product.dead_ends[0]}), which the untimed "
                    "abstraction does not represent", method=method)
+
+
+NO_RUN = ("no initial state satisfies the invariants (or each one leads only to an "
+          "instant where time cannot pass): the system has no run, and every property "
+          "would hold vacuously; check Init against the initial modes' invariants")
 
 
 def _abstraction_note(product: Product) -> str:

@@ -98,6 +98,9 @@ class _Linearised:
         for name, dim in states.items():
             self.offsets[name] = total
             total += dim
+        if total == 0:
+            raise _Unsupported("the system has no continuous state (the sets need one: "
+                               "a clock, for instance)")
         self.n = total
 
     def matrix(self, form) -> np.ndarray:
@@ -490,9 +493,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     if cached is not None and cached[0] is model:
         return cached[1]
     product = analysed_product(linear.system)
-    if product.dead_ends:
-        raise _Unsupported(f"some run ends at an instant where time cannot pass "
-                           f"({product.dead_ends[0]})")
+    _check_runs(product)
     requirements = _requirement_rows(model, linear)
     modes = []
     for mode in product.modes:
@@ -524,6 +525,19 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     _CACHE.clear()                    # keep one run: the sets can be large
     _CACHE[key] = (model, analysis)
     return analysis
+
+
+def _check_runs(product) -> None:
+    """_Unsupported when the collapsed product does not represent every run: it has
+    no initial mode (no run at all, so every property would hold vacuously), or some
+    run ends where time cannot pass (Product.dead_ends)."""
+    if not product.initial:
+        raise _Unsupported("no initial state satisfies the invariants (or each leads "
+                           "only to an instant where time cannot pass): the system has "
+                           "no run, and every property would hold vacuously")
+    if product.dead_ends:
+        raise _Unsupported(f"some run ends at an instant where time cannot pass "
+                           f"({product.dead_ends[0]})")
 
 
 def _atoms(predicate) -> list:
@@ -1101,9 +1115,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
     try:
         linear = _Linearised(model, prop)
         product = analysed_product(linear.system)
-        if product.dead_ends:
-            raise _Unsupported(f"some run ends at an instant where time cannot pass "
-                               f"({product.dead_ends[0]})")
+        _check_runs(product)
         regions = _regions(prop, linear, {_mode_name(m): _Parts(m) for m in product.modes},
                            whole_modes=True)
     except _Unsupported as reason:

@@ -117,6 +117,9 @@ def hinf_norm(A, B, C, D, tol: float = 1e-8) -> float:
     frequencies = [0.0] + [abs(p.imag) for p in poles] + [abs(p) for p in poles]
     low = max([_sigma_max(A, B, C, D, w) for w in frequencies]
               + [float(np.linalg.norm(D, 2))])
+    if low == 0 and not np.any(D) and not any(
+            np.any(C @ np.linalg.matrix_power(A, k) @ B) for k in range(A.shape[0])):
+        return 0.0               # every Markov parameter is zero: the transfer is zero
     high = max(2 * low, 1e-12)
     while _has_imaginary_eigenvalue(A, B, C, D, high):
         high *= 2.0
@@ -149,6 +152,8 @@ def _has_imaginary_eigenvalue(A, B, C, D, gamma: float) -> bool:
         [gamma * C.T @ np.linalg.solve(D @ D.T - gamma**2 * np.eye(p), C),
          -(A - B @ Rinv @ D.T @ C).T],
     ])
+    if not np.all(np.isfinite(H)):
+        return True  # gamma too small to form H: take it as below the norm (high grows)
     eigenvalues = np.linalg.eigvals(H)
     scale = max(1.0, float(np.max(np.abs(eigenvalues))))
     return bool(np.any(np.abs(eigenvalues.real) < 1e-9 * scale))

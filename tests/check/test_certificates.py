@@ -300,3 +300,22 @@ property near on S: bounded P.m abs(P.x.a - 1) < 0.2;
     assert results["band"].verdict is Verdict.VIOLATED, results["band"].message
     assert results["near"].verdict is Verdict.PROVED, results["near"].message
     assert results["near"].certificate["equilibrium"][0] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_a_disturbance_that_does_not_reach_the_output_has_norm_zero(tmp_path):
+    """d drives x1 only and the output is x2: the transfer is zero (the Hamiltonian's
+    bisection once started at gamma = 1e-12 and failed on infinities)."""
+    path = tmp_path / "zero_transfer.hhv"
+    path.write_text("""\
+automaton P {
+  state x (x1, x2);
+  input disturbance d in box(-1, 1);
+  mode m { flow { der(x.x1) = -x.x1 + d; der(x.x2) = -2 * x.x2; } }
+  initial m { x in point([0; 0]); }
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property z on S: hinf P.m from d to P.x.x2 below 0.5;
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.PROVED, result.message

@@ -350,3 +350,27 @@ property dl on S: deadlock_free;
     results = {r.property.split(".")[-1]: r for r in check_file(path)}
     assert results["reach_b2"].verdict is Verdict.VIOLATED, results["reach_b2"].message
     assert results["dl"].verdict is Verdict.VIOLATED, results["dl"].message
+
+
+def test_a_system_with_no_run_proves_nothing(tmp_path):
+    """Init (x = 5) lies outside the invariant x <= 1: the system has no run, and every
+    property would hold vacuously; each is unknown and says so (an existential one
+    raised an internal error)."""
+    path = tmp_path / "no_run.hhv"
+    path.write_text("""\
+automaton A {
+  state x;
+  mode a { flow { der(x) = 0; } inv { x <= 1; } }
+  initial a { x in point(5); }
+}
+automaton Z { mode z { } initial z { } }
+system S = A || Z;
+property ef on S: ctl EF A in a;
+property ag on S: ctl AG A in a;
+property dl on S: deadlock_free;
+property low on S: always A.x <= 0 with { horizon = 1; };
+property ev on S: eventually A.x <= 0 within 1;
+""")
+    for result in check_file(path):
+        assert result.verdict is Verdict.UNKNOWN, (result.property, result.message)
+        assert "no run" in result.message, result.message
