@@ -480,6 +480,20 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
                    method=method)
 
 
+def _carries(edge: ProductEdge, required: set, kripke: _Kripke, predicate) -> bool:
+    """The step of the edge's chain that enters the predicate's modes is taken on a
+    required event, whichever way it is taken: a move whose trigger reads a driver
+    received one, or an external trigger all of whose values are required (``on {go,
+    fault}`` may be taken on go). An event of a later step of the chain comes after
+    the predicate holds."""
+    for step in edge.chain or (edge,):
+        if kripke.holds(predicate, step.target):
+            return any(m.edge.trigger is not None
+                       and ({m.received} if m.received else set(m.edge.trigger.values))
+                       <= required for m in step.moves)
+    return False
+
+
 def check_entering(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "entering")
@@ -495,7 +509,7 @@ def check_entering(model: Model, prop: Property) -> Result:
                        {"kind": "initial mode", "modes": _path_json(product, at_start[:1])},
                        method=method)
     bad = [e for e in product.edges if e.source not in inside and e.target in inside
-           and not required & set(e.events)]
+           and not _carries(e, required, kripke, prop.predicate)]
     if not bad:
         return _result(model, prop, Verdict.PROVED, start, f"{note}; every edge of the "
                        f"abstraction that enters it carries {', '.join(sorted(required))}",

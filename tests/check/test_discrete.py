@@ -374,3 +374,46 @@ property ev on S: eventually A.x <= 0 within 1;
     for result in check_file(path):
         assert result.verdict is Verdict.UNKNOWN, (result.property, result.message)
         assert "no run" in result.message, result.message
+
+
+@pytest.mark.parametrize("spec", [
+    # the environment may take the edge on go
+    """\
+automaton Sup {
+  input event ext : {go, fault};
+  mode Idle { }
+  mode Safe { }
+  initial Idle { }
+  edge Idle -> Safe on {go, fault};
+}
+automaton C { mode c1 { } initial c1 { } }
+system S = Sup || C;
+property p on S: entering Sup in Safe requires fault;
+""",
+    # Safe is entered on go; fault is Act's reaction, later in the chain of the instant
+    """\
+automaton Sup {
+  input event ext : {go};
+  output event cmd : {fault, none};
+  mode Idle { output { cmd = none; } }
+  mode Safe { output { cmd = fault; } }
+  initial Idle { }
+  edge Idle -> Safe on go;
+}
+automaton Act {
+  input event cmd : {fault, none};
+  mode off { }
+  mode on_ { }
+  initial off { }
+  edge off -> on_ on fault;
+}
+system S = Sup || Act;
+property p on S: entering Sup in Safe requires fault;
+"""], ids=["set trigger", "later in the chain"])
+def test_entering_requires_the_event_on_the_step_that_enters(tmp_path, spec):
+    """Found by an audit: both were proved, the event counted when it was one of the
+    trigger's values, or anywhere in the chain of edges of the instant."""
+    path = tmp_path / "entering.hhv"
+    path.write_text(spec)
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
