@@ -551,12 +551,17 @@ class Composer:
         for edge in self._edges_from[i][mode[i]]:
             conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
             ok, received, internal, external = True, None, False, False
+            sent: dict[str, set] = {}    # per external port, the values every condition allows
             for condition in conditions:
                 holds, value = _discrete_ok(context, i, condition, mode)
                 if context.is_internal(i, condition.port):
                     internal = True
                 else:
                     external = True      # the environment may never send it
+                    allowed = sent.setdefault(condition.port, set(condition.values))
+                    allowed &= set(condition.values)
+                    if not allowed:      # one port holds one value at a time
+                        holds, value = False, "needed at another value at once"
                 if condition is edge.trigger:
                     received = value
                 if not holds:

@@ -417,3 +417,23 @@ def test_entering_requires_the_event_on_the_step_that_enters(tmp_path, spec):
     path.write_text(spec)
     (result,) = check_file(path)
     assert result.verdict is Verdict.VIOLATED, result.message
+
+
+def test_an_edge_that_needs_two_values_of_one_external_port_is_never_taken(tmp_path):
+    """`on go when p == stop` on the one port p: it holds one value at a time, so b2 is
+    not reachable (found by an audit: EF was proved by a zero-time run that sent both)."""
+    path = tmp_path / "two_values.hhv"
+    path.write_text("""\
+automaton B {
+  input event p : {go, stop};
+  mode b1 { }
+  mode b2 { }
+  initial b1 { }
+  edge b1 -> b2 on go when p == stop;
+}
+automaton C { mode c1 { } initial c1 { } }
+system S = B || C;
+property reach_b2 on S: ctl EF B in b2;
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
