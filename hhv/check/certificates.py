@@ -199,7 +199,9 @@ def check_bounded(model: Model, prop: Property) -> Result:
         reach = float(certificate.matrices.get("reach", [np.inf])[0])
         bound = centre + reach
         slack = 1e-9 * max(1.0, abs(limit))
-        entry.update(bound=bound, solver=_solver(certificate), states=int(len(keep)))
+        # a certificate that fails the numeric re-check bounds nothing: no bound reported
+        entry.update(bound=bound if certificate.verified else None,
+                     solver=_solver(certificate), states=int(len(keep)))
         if certificate.verified and bound < limit - slack:
             entry.update(verdict="proved", margin=limit - bound)
         else:
@@ -235,11 +237,14 @@ def check_bounded(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.VIOLATED, start, method, message,
                        failed["margin"], witness, details)
     unsure = next(e for e in report if e["verdict"] == "unknown")
+    bound = unsure.get("bound")
+    found = ("no invariant ellipsoid passed the numeric re-check" if bound is None
+             or not np.isfinite(bound) else
+             f"the best invariant ellipsoid reaches {bound:.4g}")
     return _result(model, prop, Verdict.UNKNOWN, start, method, f"{unsure['constraint']}: "
-                   f"the best invariant ellipsoid reaches {unsure.get('bound', float('nan')):.4g} "
-                   f"against the limit {unsure['limit']:.4g}, and the worst-case disturbance "
-                   "found does not cross it; try a tighter method (reachability)", None, None,
-                   details)
+                   f"{found} against the limit {unsure['limit']:.4g}, and the worst-case "
+                   "disturbance found does not cross it; try a tighter method "
+                   "(reachability)", None, None, details)
 
 
 def _equilibrium(A: np.ndarray, b: np.ndarray) -> list:
