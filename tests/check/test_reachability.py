@@ -449,6 +449,7 @@ def test_nonlinear_simulations_stay_inside_the_enclosed_sets(tmp_path, specs_dir
     wind = {f"{c.name}.{d.name}": d.bound.interval_hull()
             for c in system.components for d in c.disturbances}
     ((_mode, start),) = analysis.initial
+    start = start.interval_hull()            # the box of Init
     rng = np.random.default_rng(5)
     directions = rng.normal(size=(6, linear.n))
     checked = 0
