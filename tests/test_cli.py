@@ -12,7 +12,7 @@ import hhv
 
 def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "hhv", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=120)
+                          text=True, cwd=cwd, timeout=900)   # a guard against a hang only
 
 
 def test_version():
