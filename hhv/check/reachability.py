@@ -201,11 +201,17 @@ class _Linearised:
                           tuple(guard), M, offset)
 
     def edge(self, edge: ProductEdge, exact: bool = False) -> LinearEdge:
-        """The chain of ``edge`` as one guarded affine jump. ``exact``: every guard atom
-        must be a closed linear constraint (else _Unsupported), for a simulated run."""
+        """The chain of ``edge`` as one guarded affine jump: its guards, each pulled back
+        through the resets before it. ``exact``, for a simulated run: every guard atom
+        must be a closed linear constraint (else _Unsupported), and the invariants of
+        the transient modes on the way are part of the guard, closed (a run is in a mode
+        only while its invariant holds, at an instant too). The sets do without them:
+        a state they would cut is time-locked on the way, which the sets do not
+        represent either way (docs/reachability.md 4)."""
         M, offset = np.eye(self.n), np.zeros(self.n)
         guard: list[tuple[np.ndarray, float]] = []
-        for step in edge.chain or (edge,):
+        steps = edge.chain or (edge,)
+        for k, step in enumerate(steps):
             for move in step.moves:
                 i = self.context.index[move.component]
                 strict: list | None = [] if exact else None
@@ -228,6 +234,12 @@ class _Linearised:
                 R[o:o + dim] = self.matrix(form)
                 r[o:o + dim] = form.constant[:, 0]
             M, offset = R @ M, R @ offset + r
+            if exact and k + 1 < len(steps):        # a transient mode on the way
+                for i, a in enumerate(self.system.components):
+                    for h, b in self.halfspaces(
+                            a.modes[step.target[i]].invariant.atoms,
+                            lambda e, i=i, m=step.target: self.context.qualified(i, e, m)):
+                        guard.append((h @ M, b - h @ offset))
         return LinearEdge(_mode_name(edge.source), _mode_name(edge.target), tuple(guard), M,
                           offset)
 

@@ -813,6 +813,12 @@ def _collapse(product: Product) -> Product:
 
     reach = {t: chains(t) for t in transient}
     dead_ends = _dead_ends(product, graph, transient)
+    for mode in product.initial:    # at time 0, Init is known: every state must get out
+        if product.modes[mode] is not None and reach[mode] and not any(
+                enabled_throughout_init(product.system, mode, chain)
+                for _target, chain in reach[mode]):
+            dead_ends.append(f"a possible time-lock at time 0 in {_label(mode)} (no chain of "
+                             "urgent edges out of it is enabled from every initial state)")
     initial: list[ModeTuple] = []
     initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = {}
     for mode in product.initial:

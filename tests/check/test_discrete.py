@@ -437,3 +437,61 @@ property reach_b2 on S: ctl EF B in b2;
 """)
     (result,) = check_file(path)
     assert result.verdict is Verdict.VIOLATED, result.message
+
+
+def test_a_time_lock_at_time_0_that_depends_on_the_state_is_not_left_out(tmp_path):
+    """(d, a) is transient: A's urgent edge reacts to D's k at once, but b's invariant
+    (s <= 0) fails for s = 2, so the run is time-locked in (d, a) at time 0. Nothing is
+    proved (found by an audit: AG, deadlock freedom and `always A.s < 1` were)."""
+    path = tmp_path / "state_time_lock.hhv"
+    path.write_text("""\
+automaton D {
+  output event o : {k};
+  mode d { output { o = k; } }
+  initial d { }
+}
+automaton A {
+  state s;
+  input event i : {k};
+  mode a { flow { der(s) = 0; } }
+  mode b { flow { der(s) = 0; } inv { s <= 0; } }
+  initial a { s in box(0, 2); }
+  edge a -> b on k;
+}
+system S = D || A { connect D.o -> A.i; }
+property ag on S: ctl AG A in b;
+property dl on S: deadlock_free except A in b;
+property low on S: always A.s < 1 with { horizon = 1; };
+""")
+    for result in check_file(path):
+        assert result.verdict is Verdict.UNKNOWN, (result.property, result.message)
+
+
+def test_a_simulated_witness_keeps_the_invariants_of_the_modes_on_the_way(tmp_path):
+    """From s = 2, a -> b needs s >= 0, but b's invariant s <= 1 fails: the run cannot
+    enter b, so neither c. A simulated witness once went (d, a) -> (d, c) at time 0
+    through b; now nothing is violated or proved."""
+    path = tmp_path / "via_invariant.hhv"
+    path.write_text("""\
+automaton D {
+  output event o : {k};
+  mode d { output { o = k; } }
+  initial d { }
+}
+automaton A {
+  state s;
+  input event i : {k};
+  mode a { flow { der(s) = 0; } }
+  mode b { flow { der(s) = 0; } inv { s <= 1; } }
+  mode c { flow { der(s) = 0; } }
+  initial a { s in point(2); }
+  edge a -> b on k when s >= 0;
+  edge b -> c on k;
+}
+system S = D || A { connect D.o -> A.i; }
+property ag on S: ctl AG not A in c;
+property ef on S: ctl EF A in c;
+""")
+    results = {r.property.split(".")[-1]: r for r in check_file(path)}
+    assert results["ag"].verdict is not Verdict.VIOLATED, results["ag"].message
+    assert results["ef"].verdict is not Verdict.PROVED, results["ef"].message
