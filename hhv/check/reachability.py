@@ -56,8 +56,8 @@ from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKi
     conjuncts
 from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable, Unbounded
-from hhv.reach.hybrid import LinearEdge, LinearMode, reach_hybrid, supports
-from hhv.sets import Box, Zonotope, intersect_each, to_zonotope
+from hhv.reach.hybrid import LinearEdge, LinearMode, _cuts, _rows, reach_hybrid, supports
+from hhv.sets import Box, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
 LIVENESS = "simulated run (bounded liveness)"
@@ -188,13 +188,13 @@ class _Linearised:
                 strict += [atom.op in ("<", ">")] * len(rows)
         return found
 
-    def path_edge(self, steps, exact: bool = False) -> LinearEdge:
+    def path_edge(self, steps) -> LinearEdge:
         """The product edges ``steps``, taken one after the other at one instant, as
         one guarded affine jump (each guard pulled back through the resets before it)."""
         M, offset = np.eye(self.n), np.zeros(self.n)
         guard: list[tuple[np.ndarray, float]] = []
         for step in steps:
-            jump = self.edge(step, exact)
+            jump = self.edge(step)
             guard += [(a @ M, b - a @ offset) for a, b in jump.guard]
             M, offset = jump.M @ M, jump.M @ offset + jump.c
         return LinearEdge(_mode_name(steps[0].source), _mode_name(steps[-1].target),
@@ -891,9 +891,7 @@ def _entered(linear: _Linearised, raw, chain) -> list[Zonotope]:
     if not chain:
         return boxes
     jump = linear.path_edge(chain)
-    H, b = (np.array([a for a, _b in jump.guard]).reshape(-1, linear.n),
-            np.array([b for _a, b in jump.guard], dtype=float))
-    cut = intersect_each(boxes, H, b) if b.size else boxes
+    cut = _cuts(boxes, _rows(jump.guard, linear.n))
     return [Zonotope(jump.M @ z.c + jump.c, jump.M @ z.G) for z in cut if z is not None]
 
 
@@ -1282,13 +1280,8 @@ def _needs_environment(linear: _Linearised, edge: ProductEdge) -> bool:
     triggered by, or reads, an input that no component drives (which may never come).
     The later steps of a chain are urgent, so they read driven inputs only."""
     first = edge.chain[0] if edge.chain else edge
-    for move in first.moves:
-        i = linear.context.index[move.component]
-        conditions = ([move.edge.trigger] if move.edge.trigger else []) + list(
-            move.edge.guard.discrete)
-        if any(not linear.context.is_internal(i, c.port) for c in conditions):
-            return True
-    return False
+    return any(not linear.context.is_internal(linear.context.index[m.component], c.port)
+               for m in first.moves for c in m.edge.conditions)
 
 
 def _time_lock_row(linear: _Linearised, mode, mode_of, sets: list[Zonotope],

@@ -164,14 +164,14 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     earliest = 0.0 if aim is None or piece.delta == 0 else piece.span(aim)[0]
     plan, T, worst, chosen = worst_disturbance(linears, edges, entries, a, x0, span, dt,
                                                earliest, initial)
-    # from the initial state that makes a.x(T) largest, then (its jumps' guards may not
-    # hold from there) from the centre of its initial set
-    x0 = np.asarray(chosen.center, dtype=float)
-    for start in ([worst, x0] if np.any(worst != x0) else [x0]):
-        if status != "found":
-            status, run = _run(path, edges, entries, plan, row, start, dt)
-            if status == "found" or start is x0:
-                x0 = start
+    if status != "found":
+        # from the initial state that makes a.x(T) largest, then (its jumps' guards may
+        # not hold from there) from the centre of its initial set
+        centre = np.asarray(chosen.center, dtype=float)
+        for x0 in ([worst, centre] if np.any(worst != centre) else [centre]):
+            status, run = _run(path, edges, entries, plan, row, x0, dt)
+            if status == "found":
+                break
     if status == "blocked" and programs[0] > 0 and any(m.U.G.shape[1] for m in linears):
         programs[0] -= 1
         program = _Program(linears, edges, entries, a, x0, T, dt, span)

@@ -15,8 +15,8 @@ docs/composition.md states the semantics; in short:
   product edges, all at the same instant.
 * **Urgency.** An edge fired by a connected discrete input, whose discrete
   conditions all read connected inputs and with no continuous guard, is *urgent*:
-  once its trigger holds it must be taken before time passes. A product mode where such an edge is enabled is *transient*
-  (zero duration). Every other edge (fired by an external input, or guarded by
+  once its trigger holds it must be taken before time passes. A product mode
+  where such an edge is enabled is *transient* (zero duration). Every other edge (fired by an external input, or guarded by
   the continuous state) is *spontaneous*: it may be taken. Run to completion:
   in a transient mode every component with an urgent edge takes one, all
   together, and nothing else moves; elsewhere one spontaneous move is taken at
@@ -27,7 +27,8 @@ docs/composition.md states the semantics; in short:
   and the target invariant after the reset, all after substitution) is empty
   by LP (scipy HiGHS, :mod:`hhv.sets.linear`). A mode is dropped when its
   invariant is empty, or when a condition of its invariant on a connected input
-  is false there (the driver's output in that mode does not meet it). Nonlinear atoms are not decided: the item is kept.
+  is false there (the driver's output in that mode does not meet it). Nonlinear
+  atoms are not decided: the item is kept.
 * **Collapse.** Transient modes last no time; :meth:`Product.collapsed` removes
   them and joins each chain of edges through them into one edge, which is the
   paper's Figure 14.
@@ -549,15 +550,11 @@ class Composer:
         free: list[Move] = []
         disabled = []
         for edge in self._edges_from[i][mode[i]]:
-            conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
-            ok, received, internal, external = True, None, False, False
+            ok, received = True, None
             sent: dict[str, set] = {}    # per external port, the values every condition allows
-            for condition in conditions:
+            for condition in edge.conditions:
                 holds, value = _discrete_ok(context, i, condition, mode)
-                if context.is_internal(i, condition.port):
-                    internal = True
-                else:
-                    external = True      # the environment may never send it
+                if not context.is_internal(i, condition.port):
                     allowed = sent.setdefault(condition.port, set(condition.values))
                     allowed &= set(condition.values)
                     if not allowed:      # one port holds one value at a time
@@ -570,8 +567,7 @@ class Composer:
                     break
             if not ok or (edge.source == edge.target and not edge.reset):
                 continue  # disabled, or an identity self-loop: the same as staying
-            move = Move(a.name, edge, internal and not external and not edge.guard.continuous,
-                        received)
+            move = Move(a.name, edge, _statically_urgent(context, i, edge), received)
             (forced if move.urgent else free).append(move)
         return tuple(forced), tuple(free), tuple(disabled), len(disabled)
 
@@ -864,7 +860,7 @@ def _dead_ends(product: Product, graph: nx.MultiDiGraph, transient: list) -> lis
     """The transient modes that a run can enter (at the start, or by an edge from a
     mode where time passes) and from which it can reach, through transient modes only,
     one with no edge out (a time-lock) or a cycle (a zero-time loop)."""
-    entered = {m for m in product.initial if m in set(transient)}
+    entered = set(product.initial) & set(transient)
     entered |= {e.target for e in product.edges
                 if product.modes[e.source] is None and product.modes[e.target] is not None}
     zero_time = graph.subgraph(transient)
@@ -918,8 +914,10 @@ def full_product(system: System) -> Product:
 
 
 def _statically_urgent(context: _Context, i: int, edge: Edge) -> bool:
-    conditions = ([edge.trigger] if edge.trigger else []) + list(edge.guard.discrete)
-    return (bool(conditions) and all(context.is_internal(i, c.port) for c in conditions)
+    """Urgent (the module docstring): a discrete condition, every one of them on a
+    connected input (an external one may never come), and no continuous guard."""
+    return (bool(edge.conditions)
+            and all(context.is_internal(i, c.port) for c in edge.conditions)
             and not edge.guard.continuous)
 
 

@@ -223,6 +223,11 @@ class Edge:
     def events(self) -> tuple[str, ...]:
         return tuple(sorted(self.trigger.values)) if self.trigger else ()
 
+    @property
+    def conditions(self) -> tuple[DiscreteCondition, ...]:
+        """The discrete conditions on inputs: the trigger, then those of the guard."""
+        return ((self.trigger,) if self.trigger else ()) + self.guard.discrete
+
 
 @dataclass(frozen=True, eq=False)
 class InitialCondition:

@@ -439,17 +439,22 @@ property reach_b2 on S: ctl EF B in b2;
     assert result.verdict is Verdict.VIOLATED, result.message
 
 
-def test_a_time_lock_at_time_0_that_depends_on_the_state_is_not_left_out(tmp_path):
-    """(d, a) is transient: A's urgent edge reacts to D's k at once, but b's invariant
-    (s <= 0) fails for s = 2, so the run is time-locked in (d, a) at time 0. Nothing is
-    proved (found by an audit: AG, deadlock freedom and `always A.s < 1` were)."""
-    path = tmp_path / "state_time_lock.hhv"
-    path.write_text("""\
+# D sends k for ever: A's edges on k are urgent.
+LEADER = """\
 automaton D {
   output event o : {k};
   mode d { output { o = k; } }
   initial d { }
 }
+"""
+
+
+def test_a_time_lock_at_time_0_that_depends_on_the_state_is_not_left_out(tmp_path):
+    """(d, a) is transient: A's urgent edge reacts to D's k at once, but b's invariant
+    (s <= 0) fails for s = 2, so the run is time-locked in (d, a) at time 0. Nothing is
+    proved (found by an audit: AG, deadlock freedom and `always A.s < 1` were)."""
+    path = tmp_path / "state_time_lock.hhv"
+    path.write_text(LEADER + """\
 automaton A {
   state s;
   input event i : {k};
@@ -472,12 +477,7 @@ def test_a_simulated_witness_keeps_the_invariants_of_the_modes_on_the_way(tmp_pa
     enter b, so neither c. A simulated witness once went (d, a) -> (d, c) at time 0
     through b; now nothing is violated or proved."""
     path = tmp_path / "via_invariant.hhv"
-    path.write_text("""\
-automaton D {
-  output event o : {k};
-  mode d { output { o = k; } }
-  initial d { }
-}
+    path.write_text(LEADER + """\
 automaton A {
   state s;
   input event i : {k};
