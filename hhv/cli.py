@@ -116,6 +116,8 @@ def _compose(args) -> int:
             sys.stderr.write(f"dropped {dropped.kind} {dropped.item}: {dropped.reason}\n")
         for note in product.notes:
             sys.stderr.write(f"note: {note}\n")
+        for dead_end in product.dead_ends:
+            sys.stderr.write(f"dead end: {dead_end}\n")
         sys.stderr.write(f"{len(product.modes)} modes and {len(product.edges)} edges kept; "
                          f"{product.dropped_counts['mode']} modes and "
                          f"{product.dropped_counts['edge']} edges dropped; full product "

@@ -22,6 +22,7 @@ def product_json(product: Product) -> dict:
                                for d in product.dropped]},
         "full_product_modes": product.full_size,
         "notes": list(product.notes),
+        "dead_ends": list(product.dead_ends),
         "lp_solved": product.lp_solved,
         "time_s": round(product.time_s, 6),
     }

@@ -815,6 +815,19 @@ def _collapse(product: Product) -> Product:
                 for _target, chain in reach[mode]):
             dead_ends.append(f"a possible time-lock at time 0 in {_label(mode)} (no chain of "
                              "urgent edges out of it is enabled from every initial state)")
+    for edge in product.edges:      # later: from the states a run can have there
+        only_at_start = edge.source in product.initial and graph.in_degree(edge.source) == 0
+        if (product.modes[edge.source] is None and product.modes[edge.target] is not None
+                and reach[edge.target] and not any(
+                    enabled_after(product.system, edge, chain, only_at_start)
+                    for _target, chain in reach[edge.target])):
+            dead_ends.append(f"a possible time-lock in {_label(edge.target)} after "
+                             f"{_label(edge.source)} -> {_label(edge.target)} (no chain of "
+                             "urgent edges out of it is enabled from every state the edge "
+                             f"can bring there; the states of {_label(edge.source)} are "
+                             f"bounded by {'Init and ' if only_at_start else ''}its "
+                             "invariant only: one that implies the chain's guards and "
+                             "invariants lets the check pass)")
     initial: list[ModeTuple] = []
     initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = {}
     for mode in product.initial:
@@ -934,12 +947,14 @@ def composed_flows(system: System, mode: ModeTuple) -> dict[str, Expr]:
 
 def is_frozen(system: System, mode: ModeTuple) -> bool:
     """Whether every state is constant in ``mode`` (all composed flows are zero)."""
-    for flow in composed_flows(system, mode).values():
-        form = affine_form(flow)
-        if form is None or np.any(form.constant) or any(
-                np.any(c) for c in form.coefficients.values()):
-            return False
-    return True
+    return all(_is_zero(flow) for flow in composed_flows(system, mode).values())
+
+
+def _is_zero(flow: Expr) -> bool:
+    """Whether the flow's right-hand side is zero whatever its variables."""
+    form = affine_form(flow)
+    return form is not None and not np.any(form.constant) and not any(
+        np.any(c) for c in form.coefficients.values())
 
 
 def composed_invariant(system: System, mode: ModeTuple) -> list[tuple[str, Atom, Expr, Expr]]:
@@ -964,15 +979,18 @@ def initial_conditions(system: System, mode: ModeTuple) -> list[tuple]:
                                     for i, a in enumerate(system.components))))
 
 
-def _path_rows(system: System, initial: ModeTuple, conditions: tuple,
-               edges: Iterable[ProductEdge]) -> tuple[_Rows, _Rows]:
+def _path_rows(system: System, initial: ModeTuple, conditions: tuple | None,
+               edges: Iterable[ProductEdge], entry: int = 0,
+               held: set[str] | None = None) -> tuple[_Rows, _Rows]:
     """The constraints of starting in ``initial`` from the combination ``conditions``
-    of :func:`initial_conditions` and taking ``edges`` at once.
+    of :func:`initial_conditions` (None: from any state of its invariant) and taking
+    ``edges`` at once.
 
-    Returns (domain, path) over the product's variables at time 0: domain is
-    that part of Init, the initial mode's invariant and the disturbance bounds; path
-    is every guard and every target invariant on the way, each read after the resets
-    before it.
+    Returns (domain, path) over the product's variables at the start: domain is
+    that part of Init (of the qualified states in ``held`` only, if given), the
+    initial mode's invariant, the disturbance bounds and the constraints of the
+    first ``entry`` steps; path is every guard and every target invariant of the
+    later steps, each read after the resets before it.
     """
     context = _Context(system)
     variables = context.all_variables()
@@ -981,8 +999,10 @@ def _path_rows(system: System, initial: ModeTuple, conditions: tuple,
         def here(e: Expr, i=i) -> Expr:
             return context.qualified(i, e, initial)
 
-        condition = conditions[i]
-        for state, bound in condition.sets.items():
+        condition = conditions[i] if conditions is not None else None
+        for state, bound in condition.sets.items() if condition else ():
+            if held is not None and f"{a.name}.{state}" not in held:
+                continue
             s = a.state(state)
             var = Var((s.dim, 1), None, state, VarKind.STATE, s.dim)
             domain.add(SetMembership(var, bound, f"{a.name}.{state} in Init", condition.span),
@@ -994,24 +1014,25 @@ def _path_rows(system: System, initial: ModeTuple, conditions: tuple,
             domain.add(SetMembership(var, d.bound, f"{a.name}.{d.name} in its bound", d.span),
                        here)
     now: dict[str, Expr] = {}   # each state after the resets so far, in time-0 variables
-    for edge in edges:
-        for step in edge.chain or (edge,):
-            before = _lookup(now)
-            for move in step.moves:
-                i = context.index[move.component]
-                for atom in move.edge.guard.atoms:
-                    path.add(atom, lambda e, i=i, m=step.source, r=before: substitute(
-                        context.qualified(i, e, m), r))
-            after = context.reset_map(step.moves, step.source)
-            for name, dim in variables.items():
-                image = after(Var((dim, 1), None, name, VarKind.STATE, dim))
-                if image is not None:
-                    now[name] = substitute(image, before)
-            current = _lookup(dict(now))
-            for i, a in enumerate(system.components):
-                for atom in a.modes[step.target[i]].invariant.atoms:
-                    path.add(atom, lambda e, i=i, m=step.target, r=current: substitute(
-                        context.qualified(i, e, m), r))
+    steps = [step for edge in edges for step in edge.chain or (edge,)]
+    for k, step in enumerate(steps):
+        rows = domain if k < entry else path
+        before = _lookup(now)
+        for move in step.moves:
+            i = context.index[move.component]
+            for atom in move.edge.guard.atoms:
+                rows.add(atom, lambda e, i=i, m=step.source, r=before: substitute(
+                    context.qualified(i, e, m), r))
+        after = context.reset_map(step.moves, step.source)
+        for name, dim in variables.items():
+            image = after(Var((dim, 1), None, name, VarKind.STATE, dim))
+            if image is not None:
+                now[name] = substitute(image, before)
+        current = _lookup(dict(now))
+        for i, a in enumerate(system.components):
+            for atom in a.modes[step.target[i]].invariant.atoms:
+                rows.add(atom, lambda e, i=i, m=step.target, r=current: substitute(
+                    context.qualified(i, e, m), r))
     return domain, path
 
 
@@ -1058,22 +1079,58 @@ def enabled_throughout_init(system: System, initial: ModeTuple,
 
     True when every guard and every invariant on the way holds on the whole of
     the domain of :func:`_path_rows` (Init within the initial invariant, any
-    disturbance in its bound): for each constraint ``a x < b`` (or ``<=``) the LP
-    finds the domain with ``a x >= b`` (or ``>``) empty. A constraint that reads a
-    free input, or a set that is not a point or box, gives False. Init is a union
+    disturbance in its bound), as :func:`_implied` decides. Init is a union
     (:func:`initial_conditions`): every part must pass.
     """
     edges = list(edges)
-    for conditions in initial_conditions(system, initial):
-        domain, path = _path_rows(system, initial, conditions, edges)
-        if domain.undecided or path.undecided or path.equalities:
+    return all(_implied(*_path_rows(system, initial, conditions, edges))
+               for conditions in initial_conditions(system, initial))
+
+
+def enabled_after(system: System, entry: ProductEdge, chain: Iterable[ProductEdge],
+                  only_at_start: bool) -> bool:
+    """Can ``chain`` be taken at once from *every* state that ``entry`` can bring?
+
+    ``entry`` leaves a mode where time passes for a transient mode, where ``chain``
+    starts. The domain is every state of the source's invariant (any disturbance in
+    its bound) that satisfies ``entry``'s guard and whose image satisfies the
+    transient mode's invariant; True when every later guard and invariant holds on
+    all of it (:func:`_implied`). The domain contains every state a run can be in
+    there, so True is sound; False may be pessimistic. When the source is entered
+    only at the start, from Init (``only_at_start``), a state whose flow is zero in
+    it still has its initial value, so Init's constraints on those states are added
+    (for each part of Init).
+    """
+    steps = [entry, *chain]
+    if not only_at_start:
+        return _implied(*_path_rows(system, entry.source, None, steps, entry=1))
+    held = {name for name, flow in composed_flows(system, entry.source).items()
+            if _is_zero(flow)}
+    return all(_implied(*_path_rows(system, entry.source, conditions, steps, entry=1,
+                                    held=held))
+               for conditions in initial_conditions(system, entry.source))
+
+
+def _implied(domain: _Rows, path: _Rows) -> bool:
+    """Does every row of ``path`` hold on the whole of ``domain``? For each constraint
+    ``a x < b`` (or ``<=``) the LP finds the domain with ``a x >= b`` (or ``>``) empty.
+    A row that is a row of the domain, or one weakened, needs no LP (the invariants of
+    modes on the way repeat the source's). A constraint that reads a free input, an
+    equality on the path, or a set that is not a point or box gives False."""
+    if domain.undecided or path.undecided or path.equalities:
+        return False
+    known: dict[bytes, list[tuple[float, bool]]] = {}
+    for a, b, strict in domain.rows:
+        known.setdefault(np.asarray(a, dtype=float).tobytes(), []).append((b, strict))
+    base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
+    for a, b, strict in path.rows:
+        if any(b0 < b or (b0 == b and (strict0 or not strict))
+               for b0, strict0 in known.get(np.asarray(a, dtype=float).tobytes(), ())):
+            continue
+        violated = LinearSystem(np.vstack([base.A, -a[None, :]]), np.append(base.b, -b),
+                                np.append(base.strict, not strict), base.E, base.f)
+        if violated.decide().status is not Emptiness.EMPTY:
             return False
-        base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
-        for a, b, strict in path.rows:
-            violated = LinearSystem(np.vstack([base.A, -a[None, :]]), np.append(base.b, -b),
-                                    np.append(base.strict, not strict), base.E, base.f)
-            if violated.decide().status is not Emptiness.EMPTY:
-                return False
     return True
 
 

@@ -495,3 +495,52 @@ property ef on S: ctl EF A in c;
     results = {r.property.split(".")[-1]: r for r in check_file(path)}
     assert results["ag"].verdict is not Verdict.VIOLATED, results["ag"].message
     assert results["ef"].verdict is not Verdict.PROVED, results["ef"].message
+
+
+# From w, the external go leads to the transient a, where A reacts to D's k at once; b's
+# invariant s <= BOUND decides whether every state that arrives can get out.
+LATER_LOCK = LEADER + """\
+automaton A {
+  state s;
+  input event i : {k};
+  input event e : {go, stop};
+  mode w { flow { der(s) = 0; } }
+  mode a { flow { der(s) = 0; } }
+  mode b { flow { der(s) = 0; } inv { s <= BOUND; } }
+  mode c { flow { der(s) = 0; } }
+  initial w { s in box(0, 2); }
+  edge w -> a on go;
+  edge w -> c on stop;
+  edge a -> b on k;
+  REENTRY
+}
+system S = D || A { connect D.o -> A.i; }
+property dl on S: deadlock_free except A in b or A in c;
+"""
+
+
+def _later_lock(tmp_path, bound: str, reentry: str = ""):
+    path = tmp_path / "later_lock.hhv"
+    path.write_text(LATER_LOCK.replace("BOUND", bound).replace("REENTRY", reentry))
+    (result,) = check_file(path)
+    return result
+
+
+def test_a_time_lock_later_in_a_run_that_depends_on_the_state_is_not_left_out(tmp_path):
+    """After go from s in (0, 2], b's invariant s <= 0 fails: the run is time-locked in
+    (d, a). Deadlock freedom was proved (the collapsed edge simply is not taken there,
+    and w -> c is always enabled); now it is unknown, with the reason."""
+    result = _later_lock(tmp_path, "0")
+    assert result.verdict is Verdict.UNKNOWN, result.message
+    assert "possible time-lock in (d, a) after (d, w) -> (d, a)" in result.message
+
+
+def test_a_later_chain_is_checked_on_init_where_nothing_moves_before_it(tmp_path):
+    """b's invariant s <= 2 holds for every s of Init, and s keeps its initial value in
+    w, which is entered only at the start: the chain is enabled, deadlock freedom is
+    proved. With an edge back into w, its states are bounded by its invariant only
+    (none here): the check cannot tell, and says so."""
+    assert _later_lock(tmp_path, "2").verdict is Verdict.PROVED
+    result = _later_lock(tmp_path, "2", "edge c -> w on go;")
+    assert result.verdict is Verdict.UNKNOWN, result.message
+    assert "bounded by its invariant only" in result.message

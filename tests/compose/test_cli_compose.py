@@ -45,6 +45,7 @@ def test_json_shape(specs_dir):
     assert {"modes", "edges", "reasons"} <= set(data["pruned"])
     assert len(data["pruned"]["reasons"]) == data["pruned"]["modes"] + data["pruned"]["edges"]
     assert data["full_product_modes"] == 90
+    assert data["dead_ends"] == []      # every run of the case study reaches a stable mode
     assert sum(m["initial"] for m in data["modes"]) == 1
 
 
