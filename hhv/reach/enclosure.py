@@ -135,9 +135,8 @@ class FlowEnclosure:
         for name, where in self._functions:
             atoms[where] = _POINT[name](arguments[where])
         factors = atoms[self._monomials].prod(axis=1)
-        total = np.zeros(x.shape[0])
-        np.add.at(total, self._targets, factors * (self._coefficients @ x + self._constants))
-        return total
+        return np.bincount(self._targets, factors * (self._coefficients @ x + self._constants),
+                           minlength=x.shape[0])
 
     def _form(self, affine: AffineForm, row: int) -> tuple[Form, float] | None:
         try:

@@ -68,6 +68,7 @@ import numpy as np
 
 from hhv.reach.linear import UnionFlowpipe, reach_zonotope, reduce_members, spectral_radius
 from hhv.sets import Box, ConvexSet, Zonotope, intersect_each, to_zonotope
+from hhv.sets.basic import CUT_BATCH
 
 _TIME_TOL = 1e-9   # s, relative to max(1, t): instants closer than this are one
 START_ORDER = 4.0  # generators per dimension of a visit's start set (Girard reduction)
@@ -217,9 +218,17 @@ _BATCH = 16   # sets whose union bounds are computed together
 def supports(D: np.ndarray, regions: list[Zonotope]) -> np.ndarray:
     """The support function of each zonotope in each direction (row of D): a
     (regions x directions) array."""
-    if not regions:
-        return np.zeros((0, D.shape[0]))
-    return np.array([D @ z.c + np.abs(D @ z.G).sum(axis=1) for z in regions])
+    found = np.zeros((len(regions), D.shape[0]))
+    groups: dict[int, list[int]] = {}
+    for k, z in enumerate(regions):         # the same number of generators: one array
+        groups.setdefault(z.G.shape[1], []).append(k)
+    for group in groups.values():
+        for i in range(0, len(group), CUT_BATCH):
+            members = group[i:i + CUT_BATCH]
+            c = np.array([regions[k].c for k in members])           # (K, n)
+            G = np.array([regions[k].G for k in members])           # (K, n, m)
+            found[members] = c @ D.T + np.abs(np.matmul(D, G)).sum(axis=2)
+    return found
 
 
 def _rows(halfspaces, n: int) -> tuple[np.ndarray, np.ndarray]:
