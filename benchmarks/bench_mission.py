@@ -7,7 +7,12 @@ each file in its own process, as a user or a CI job runs it, and prints per file
 wall time (start-up and imports included) and the peak resident memory of that
 process; per property, the verdict, its time, and the margin or the witness.
 
-    python benchmarks/bench_mission.py [--repeat N]
+The machine's speed drifts by a factor of several from day to day, so a time is
+comparable only with one taken in the same run: ``--baseline REV`` also runs the
+files of git revision REV (exported to a temporary folder, its own code and specs) on
+the same machine, alternating with the working tree's.
+
+    python benchmarks/bench_mission.py [--repeat N] [--baseline REV]
 """
 
 from __future__ import annotations
@@ -15,8 +20,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import io
 import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 
@@ -27,12 +35,15 @@ FILES = [ROOT / "specs" / "helicopter" / "mission.hhv",
          ROOT / "docs" / "examples" / "mission_tracking.hhv"]
 
 
-def run(path: Path) -> tuple[float, float, list]:
-    """(wall time in s, peak resident memory in MB, results) of one `hhv check`."""
+def run(path: Path, root: Path = ROOT) -> tuple[float, float, list]:
+    """(wall time in s, peak resident memory in MB, results) of one `hhv check` of the
+    file ``path`` (relative to ROOT) with the code and specs under ``root``."""
     start = time.perf_counter()
     child = subprocess.Popen([sys.executable, "-m", "hhv", "check", "--allow-unknown",
-                              "--import-root", str(ROOT), "--format", "json", str(path)],
-                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+                              "--import-root", str(root), "--format", "json",
+                              str(root / path.relative_to(ROOT))],
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, cwd=root,
+                             env={**os.environ, "PYTHONPATH": str(root)})
     out = child.stdout.read()
     _pid, _status, usage = os.wait4(child.pid, 0)   # this child's own peak (ru_maxrss, KB)
     return time.perf_counter() - start, usage.ru_maxrss / 1024, json.loads(out)["results"]
@@ -41,27 +52,52 @@ def run(path: Path) -> tuple[float, float, list]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=1, help="runs per file (best shown)")
+    parser.add_argument("--baseline", metavar="REV",
+                        help="also time the files of this git revision, in the same run")
     args = parser.parse_args()
-    for path in FILES:
-        runs = [run(path) for _ in range(args.repeat)]
-        wall, memory, results = min(runs, key=lambda r: r[0])
-        print(f"{path.relative_to(ROOT)}: {wall:.2f} s (best of {args.repeat}), "
-              f"peak {memory:.0f} MB resident")
-        for r in results:
-            if not r["method"].startswith(("hybrid reachability", "simulated run")):
-                continue
-            witness = r.get("witness")
-            if witness and "constraint" in witness:
-                detail = (f"witness: {witness['constraint']} = {witness['value']:.4g} at "
-                          f"t = {witness['time_s']:.4g} s in {witness['mode']}")
-            elif witness:        # eventually: a run that avoids the goal
-                detail = (f"witness: a run that ends ({witness['ends']}) at "
-                          f"t = {witness['time_s']:.4g} s in {witness['mode']}")
-            elif r.get("margin") is not None:
-                detail = f"margin {r['margin']:.4g}"
-            else:
-                detail = r["message"][:110]
-            print(f"  {r['property']:14s} {r['verdict']:9s} {r['time_s']:7.2f} s  {detail}")
+    with tempfile.TemporaryDirectory() as folder:
+        baseline = _export(args.baseline, Path(folder)) if args.baseline else None
+        for path in FILES:
+            runs, before = [], []
+            for _ in range(args.repeat):
+                runs.append(run(path))
+                if baseline is not None and (baseline / path.relative_to(ROOT)).exists():
+                    before.append(run(path, baseline))
+            wall, memory, results = min(runs, key=lambda r: r[0])
+            print(f"{path.relative_to(ROOT)}: {wall:.2f} s (best of {args.repeat}), "
+                  f"peak {memory:.0f} MB resident")
+            if before:
+                old, old_memory, _results = min(before, key=lambda r: r[0])
+                print(f"  at {args.baseline}: {old:.2f} s, peak {old_memory:.0f} MB")
+            _print(results)
+
+
+def _export(revision: str, folder: Path) -> Path:
+    """The files of ``revision`` under ``folder`` (git archive)."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision],
+                             capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(folder, filter="data")
+    return folder
+
+
+def _print(results: list) -> None:
+    """Per property: the verdict, its time, and the margin or the witness."""
+    for r in results:
+        if not r["method"].startswith(("hybrid reachability", "simulated run")):
+            continue
+        witness = r.get("witness")
+        if witness and "constraint" in witness:
+            detail = (f"witness: {witness['constraint']} = {witness['value']:.4g} at "
+                      f"t = {witness['time_s']:.4g} s in {witness['mode']}")
+        elif witness:        # eventually: a run that avoids the goal
+            detail = (f"witness: a run that ends ({witness['ends']}) at "
+                      f"t = {witness['time_s']:.4g} s in {witness['mode']}")
+        elif r.get("margin") is not None:
+            detail = f"margin {r['margin']:.4g}"
+        else:
+            detail = r["message"][:110]
+        print(f"  {r['property']:14s} {r['verdict']:9s} {r['time_s']:7.2f} s  {detail}")
 
 
 if __name__ == "__main__":

@@ -347,19 +347,14 @@ def _setup(model: Model, prop: Property, what: str):
     return system, product, _Kripke(product), _abstraction_note(product), f"{METHOD}, {what}"
 
 
-def _dead_end(model: Model, prop: Property, product: Product, start: float,
-              method: str) -> Result | None:
-    """Unknown when the product has no initial mode (NO_RUN), or some run of it ends
-    where time cannot pass without reaching a mode where it can (Product.dead_ends):
-    the collapsed product has no mode for its last state, so its paths do not cover
-    that run."""
+def _no_run(model: Model, prop: Property, product: Product, start: float,
+            method: str) -> Result | None:
+    """Unknown when the product has no initial mode (NO_RUN): every property would hold
+    vacuously. (A run that ends where time cannot pass, Product.dead_ends, is the
+    runner's to weigh: :func:`hhv.check.runner.covering`.)"""
     if not product.initial:
         return _result(model, prop, Verdict.UNKNOWN, start, NO_RUN, method=method)
-    if not product.dead_ends:
-        return None
-    return _result(model, prop, Verdict.UNKNOWN, start, "some run ends at an instant "
-                   f"where time cannot pass ({product.dead_ends[0]}), which the untimed "
-                   "abstraction does not represent", method=method)
+    return None
 
 
 NO_RUN = ("no initial state satisfies the invariants (or each one leads only to an "
@@ -375,9 +370,9 @@ def _abstraction_note(product: Product) -> str:
 def check_ctl(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "CTL")
-    dead = _dead_end(model, prop, product, start, method)
-    if dead is not None:
-        return dead
+    empty = _no_run(model, prop, product, start, method)
+    if empty is not None:
+        return empty
     op = _nnf(prop.predicate)
     quantifiers = _quantifiers(op)
     if quantifiers == {"A", "E"}:
@@ -435,9 +430,9 @@ def check_ctl(model: Model, prop: Property) -> Result:
 def check_deadlock_free(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "deadlock")
-    dead = _dead_end(model, prop, product, start, method)
-    if dead is not None:
-        return dead
+    empty = _no_run(model, prop, product, start, method)
+    if empty is not None:
+        return empty
     exempt = {m for m in kripke.nodes
               if prop.predicate is not None and kripke.holds(prop.predicate, m)}
     outgoing: dict[ModeTuple, list[ProductEdge]] = {m: [] for m in kripke.nodes}
@@ -497,9 +492,9 @@ def _carries(edge: ProductEdge, required: set, kripke: _Kripke, predicate) -> bo
 def check_entering(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "entering")
-    dead = _dead_end(model, prop, product, start, method)
-    if dead is not None:
-        return dead
+    empty = _no_run(model, prop, product, start, method)
+    if empty is not None:
+        return empty
     required = set(prop.events)
     inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
     at_start = [m for m in product.initial if m in inside]

@@ -540,16 +540,13 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
 
 
 def _check_runs(product) -> None:
-    """_Unsupported when the collapsed product does not represent every run: it has
-    no initial mode (no run at all, so every property would hold vacuously), or some
-    run ends where time cannot pass (Product.dead_ends)."""
+    """_Unsupported when the collapsed product has no initial mode: no run at all, so
+    every property would hold vacuously. (A run that ends where time cannot pass,
+    Product.dead_ends, is the runner's to weigh: :func:`hhv.check.runner.covering`.)"""
     if not product.initial:
         raise _Unsupported("no initial state satisfies the invariants (or each leads "
                            "only to an instant where time cannot pass): the system has "
                            "no run, and every property would hold vacuously")
-    if product.dead_ends:
-        raise _Unsupported(f"some run ends at an instant where time cannot pass "
-                           f"({product.dead_ends[0]})")
 
 
 def _atoms(predicate) -> list:

@@ -7,6 +7,7 @@ Each property kind is dispatched to the analysis registered for it in
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -14,6 +15,7 @@ from hhv.check.certificates import ANALYSES as CERTIFICATE_ANALYSES
 from hhv.check.discrete import ANALYSES as DISCRETE_ANALYSES
 from hhv.check.reachability import ANALYSES as REACHABILITY_ANALYSES
 from hhv.check.verdict import Report, Result, Verdict
+from hhv.compose.product import analysed_product
 from hhv.errors import SpecError, UsageError
 from hhv.lang.loader import load
 from hhv.model.property import Property, PropertyKind
@@ -60,7 +62,32 @@ def check_file(path: Path, import_root: Path | None = None) -> list[Result]:
         return [Result(str(path), None, None, Verdict.ERROR, "elaboration",
                        time.perf_counter() - start, message,
                        diagnostics=tuple(error.diagnostics))]
-    return [ANALYSES[prop.kind](model, prop) for prop in model.own_properties()]
+    return [covering(model, prop, ANALYSES[prop.kind](model, prop))
+            for prop in model.own_properties()]
+
+
+def covering(model: Model, prop: Property, result: Result) -> Result:
+    """``result``, or unknown where it rests on the collapsed product covering every run
+    and it does not.
+
+    The discrete and reachability analyses read the collapsed product. When some run
+    ends at an instant where time cannot pass (Product.dead_ends: a time-lock or a
+    zero-time cycle), the collapsed product has no mode for its last state, so a
+    verdict drawn from all of its paths or sets (a proof, or the refutation of an
+    existential property) may be false. A verdict with a witness is a run of the
+    collapsed product replayed on the model, which is a run of the system either way,
+    and stands. The LMI certificates are about one component's loop and stand too.
+    """
+    if (prop.kind in CERTIFICATE_ANALYSES or result.witness is not None
+            or result.verdict not in (Verdict.PROVED, Verdict.VIOLATED)):
+        return result
+    dead_ends = analysed_product(model.system(prop.system)).dead_ends
+    if not dead_ends:
+        return result
+    return replace(result, verdict=Verdict.UNKNOWN, margin=None, message=(
+        f"some run ends at an instant where time cannot pass ({dead_ends[0]}), which the "
+        f"collapsed product does not represent; on it the analysis found: "
+        f"{result.verdict.value}: {result.message}"))
 
 
 def check_paths(paths: list[str], import_root: Path | None = None) -> Report:

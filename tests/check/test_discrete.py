@@ -519,11 +519,11 @@ property dl on S: deadlock_free except A in b or A in c;
 """
 
 
-def _later_lock(tmp_path, bound: str, reentry: str = ""):
+def _later_lock(tmp_path, bound: str, reentry: str = "", more: str = ""):
     path = tmp_path / "later_lock.hhv"
-    path.write_text(LATER_LOCK.replace("BOUND", bound).replace("REENTRY", reentry))
-    (result,) = check_file(path)
-    return result
+    path.write_text(LATER_LOCK.replace("BOUND", bound).replace("REENTRY", reentry) + more)
+    result, *others = check_file(path)
+    return (result, *others) if more else result
 
 
 def test_a_time_lock_later_in_a_run_that_depends_on_the_state_is_not_left_out(tmp_path):
@@ -544,3 +544,19 @@ def test_a_later_chain_is_checked_on_init_where_nothing_moves_before_it(tmp_path
     result = _later_lock(tmp_path, "2", "edge c -> w on go;")
     assert result.verdict is Verdict.UNKNOWN, result.message
     assert "bounded by its invariant only" in result.message
+
+
+def test_a_dead_end_leaves_verdicts_with_a_witness_standing(tmp_path):
+    """With the possible time-lock in (d, a): s = 2 at time 0 breaks `never A.s > 1.5`,
+    and the witness replays it; c is reachable by stop, and the witness run shows it.
+    `EF A in a` fails on the collapsed product (a is transient), but a time-locked run
+    ends in a: with no witness either way, that refutation is unknown."""
+    _dl, never, ef, efa = _later_lock(tmp_path, "0", more="""\
+property high on S: never A.s > 1.5 with { horizon = 1; };
+property reach_c on S: ctl EF A in c;
+property reach_a on S: ctl EF A in a;
+""")
+    assert never.verdict is Verdict.VIOLATED and never.witness is not None, never.message
+    assert ef.verdict is Verdict.PROVED and ef.witness is not None, ef.message
+    assert efa.verdict is Verdict.UNKNOWN, efa.message
+    assert "on it the analysis found: violated" in efa.message
