@@ -299,12 +299,12 @@ def _replay(system: System, product: Product, kripke: _Kripke,
             "initial_values": state, "steps": steps}
 
 
-def _enabled_at_start(system: System, product: Product, kripke: _Kripke, mode: ModeTuple,
+def _enabled_at_start(system: System, product: Product, mode: ModeTuple,
                       edges: list[ProductEdge]) -> bool:
     """For an initial mode that nothing enters and where every state is constant: is one
     of ``edges`` enabled from every initial state? (Its states are then exactly Init's.)"""
-    if mode not in product.initial or kripke.pred[mode] != {mode}:
-        return False
+    if mode not in product.initial or any(e.target == mode for e in product.edges):
+        return False                  # entered later too (a self-loop counts)
     entries = product.initial_chains[mode]
     if any(chain for _raw, chain in entries) or not is_frozen(system, mode):
         return False                  # entered through resets: its states are not Init's
@@ -442,7 +442,7 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
     if not stuck:
         unsure = [m for m in kripke.nodes if m not in exempt
                   and not any(e.must for e in outgoing[m])
-                  and not _enabled_at_start(system, product, kripke, m, outgoing[m])]
+                  and not _enabled_at_start(system, product, m, outgoing[m])]
         if not unsure:
             return _result(model, prop, Verdict.PROVED, start, f"{note}; every reachable mode "
                            "outside the exception has an edge that can be taken from each of "

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import linprog
@@ -202,14 +202,18 @@ class _Linearised:
 
     def edge(self, edge: ProductEdge, exact: bool = False) -> LinearEdge:
         """The chain of ``edge`` as one guarded affine jump: its guards, each pulled back
-        through the resets before it. ``exact``, for a simulated run: every guard atom
-        must be a closed linear constraint (else _Unsupported), and the invariants of
-        the transient modes on the way are part of the guard, closed (a run is in a mode
-        only while its invariant holds, at an instant too). The sets do without them:
-        a state they would cut is time-locked on the way, which the sets do not
-        represent either way (docs/reachability.md 4)."""
+        through the resets before it; an atom that is not affine is left out (that only
+        enlarges the sets), and the exact reading below is attached as ``exact`` (None
+        when there is none). ``exact``, for a simulated run: every guard atom
+        must be a closed linear constraint in the states, and every atom of the
+        invariants of the transient modes on the way a linear constraint in the states
+        (else _Unsupported); those invariants are part of the guard, strict rows marked
+        (a run is in a mode only while its invariant holds, at an instant too). The sets
+        do without them: a state they would cut is time-locked on the way, which the
+        sets do not represent either way (docs/reachability.md 4)."""
         M, offset = np.eye(self.n), np.zeros(self.n)
         guard: list[tuple[np.ndarray, float]] = []
+        strictness: list[bool] = []
         steps = edge.chain or (edge,)
         for k, step in enumerate(steps):
             for move in step.moves:
@@ -219,6 +223,7 @@ class _Linearised:
                                             lambda e, i=i, m=step.source:
                                             self.context.qualified(i, e, m), strict):
                     guard.append((a @ M, b - a @ offset))  # pulled back through the resets
+                    strictness.append(False)
                 if strict is not None and any(strict):
                     raise _Unsupported("a strict guard holds only after its boundary")
             reset = self.context.reset_map(step.moves, step.source)
@@ -236,12 +241,21 @@ class _Linearised:
             M, offset = R @ M, R @ offset + r
             if exact and k + 1 < len(steps):        # a transient mode on the way
                 for i, a in enumerate(self.system.components):
+                    strict = []
                     for h, b in self.halfspaces(
-                            a.modes[step.target[i]].invariant.atoms,
-                            lambda e, i=i, m=step.target: self.context.qualified(i, e, m)):
+                            a.modes[step.target[i]].invariant.continuous,
+                            lambda e, i=i, m=step.target: self.context.qualified(i, e, m),
+                            strict):
                         guard.append((h @ M, b - h @ offset))
-        return LinearEdge(_mode_name(edge.source), _mode_name(edge.target), tuple(guard), M,
-                          offset)
+                    strictness += strict
+        read = LinearEdge(_mode_name(edge.source), _mode_name(edge.target), tuple(guard), M,
+                          offset, tuple(strictness) if any(strictness) else ())
+        if exact:
+            return read
+        try:
+            return replace(read, exact=self.edge(edge, exact=True))
+        except _Unsupported:
+            return read
 
 
 def _mode_name(mode) -> str:
@@ -1263,13 +1277,21 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
         bad = _time_lock_row(linear, mode, mode_of, piece.sets, piece.end)
         if bad:
             return bad
-        if not any(_enabled_everywhere(linear.edge(e, exact=True), mode_of(e.target),
+        if not any(_enabled_everywhere(_exact_edge(linear, e), mode_of(e.target),
                                        piece.end)
                    for e in product.edges
                    if e.source == mode and not _needs_environment(linear, e)):
             return (f"where a clock ends the visit to {piece.mode}, no edge that the "
                     "system takes by itself is enabled from every state")
     return None
+
+
+def _exact_edge(linear: _Linearised, edge: ProductEdge) -> LinearEdge | None:
+    """``linear.edge(edge, exact=True)``, or None when it cannot be read exactly."""
+    try:
+        return linear.edge(edge, exact=True)
+    except _Unsupported:
+        return None
 
 
 def _needs_environment(linear: _Linearised, edge: ProductEdge) -> bool:
@@ -1322,11 +1344,15 @@ def _strictly_inside(H: np.ndarray, b: np.ndarray, region) -> bool:
     return bool(np.all(tops < b - 1e-9 * np.maximum(1.0, np.abs(b))))
 
 
-def _enabled_everywhere(edge: LinearEdge, target: PathMode, region: Zonotope) -> bool:
-    """The edge's guard holds on the whole region, and the target's invariant (strict
-    rows strictly) on its image by the reset."""
-    for h, b in edge.guard:
-        if supports(h[None, :], [region])[0, 0] > b + 1e-9 * max(1.0, abs(b)):
+def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonotope) -> bool:
+    """The edge's guard holds on the whole region, and the target's invariant, on its
+    image by the reset (strict rows of both strictly). False for None (an edge that
+    cannot be read exactly)."""
+    if edge is None:
+        return False
+    for (h, b), strict in zip(edge.guard, edge.rows_strict()):
+        top, slack = supports(h[None, :], [region])[0, 0], 1e-9 * max(1.0, abs(b))
+        if (top >= b - slack) if strict else (top > b + slack):
             return False
     image = region.linear_map(edge.M)
     image = Zonotope(image.c + edge.c, image.G)

@@ -290,6 +290,8 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                     return "blocked", None
                 delay += float(late.t_events[0][0]) - t
                 x = late.y_events[0][0]
+            if edge.exact is None or not _guard_holds(edge.exact, x):
+                return "blocked", None      # the sets' guard holds, not every condition
             x = edge.M @ x + edge.c
     return ("blocked" if blocked else "none"), None
 
@@ -590,7 +592,12 @@ def _leaves(mode: PathMode, h: np.ndarray, x: np.ndarray) -> bool:
 
 
 def _guard_holds(edge, x: np.ndarray) -> bool:
-    return all(h @ x <= b + 1e-9 * max(1.0, abs(b)) for h, b in edge.guard)
+    """Every row of the edge's guard holds at x: up to rounding, strict rows clearly."""
+    for (h, b), strict in zip(edge.guard, edge.rows_strict()):
+        slack = 1e-9 * max(1.0, abs(b))
+        if (h @ x >= b - slack) if strict else (h @ x > b + slack):
+            return False
+    return True
 
 
 def _below(guard):

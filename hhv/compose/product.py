@@ -298,6 +298,35 @@ def _discrete_ok(context: _Context, i: int, condition: DiscreteCondition,
     return value in condition.values, value
 
 
+def _external_values(context: _Context, moves: Iterable[Move]) -> dict[tuple[int, str], set]:
+    """Per external input (component, port) that the moves' triggers and conditions
+    read: the values they allow. The port holds one of them at the instant of the
+    move, and through the chain of urgent edges after it (the environment acts again
+    only when time can pass: run to completion, docs/composition.md rule 3)."""
+    fixed: dict[tuple[int, str], set] = {}
+    for move in moves:
+        i = context.index[move.component]
+        for condition in move.edge.conditions:
+            if not context.is_internal(i, condition.port):
+                allowed = fixed.setdefault((i, condition.port), set(condition.values))
+                allowed &= set(condition.values)
+    return fixed
+
+
+def _external_clash(context: _Context, fixed: dict[tuple[int, str], set],
+                    mode: ModeTuple) -> str | None:
+    """Why an invariant of ``mode`` fails for the external values ``fixed``
+    (:func:`_external_values`), or None."""
+    for i, a in enumerate(context.automata):
+        for condition in a.modes[mode[i]].invariant.discrete:
+            allowed = fixed.get((i, condition.port))
+            if allowed is not None and not allowed & set(condition.values):
+                return (f"the edge needs {condition.port} in {{{', '.join(sorted(allowed))}}}"
+                        f" and the invariant of {_label(mode)} {_needs(condition)} at the "
+                        "same instant")
+    return None
+
+
 # ---------------------------------------------------------------------------------------
 # constraints to LP rows
 
@@ -678,6 +707,10 @@ class Composer:
                         self._drop("edge", _edge_label(mode, target, moves),
                                    f"target mode dropped: {rejected[target]}")
                         continue
+                clash = _external_clash(context, _external_values(context, moves), target)
+                if clash is not None:
+                    self._drop("edge", _edge_label(mode, target, moves), clash)
+                    continue
                 decision, must = self.edge_info(mode, target, moves)
                 if decision is not None and decision.status is Emptiness.EMPTY:
                     self._drop("edge", _edge_label(mode, target, moves),
@@ -754,9 +787,14 @@ def _label(mode: ModeTuple) -> str:
 
 def compose(system: System, explain: bool = True, collapse: bool = True,
             on_mode: Callable[[ModeTuple], None] | None = None) -> Product:
-    """The pruned product of ``system``; without transient modes when ``collapse``."""
+    """The pruned product of ``system``; without transient modes when ``collapse``.
+    Either way its ``dead_ends`` are those the collapse finds."""
     product = Composer(system, explain, on_mode).build()
-    return product.collapsed() if collapse else product
+    collapsed = product.collapsed()
+    if collapse:
+        return collapsed
+    product.dead_ends = collapsed.dead_ends
+    return product
 
 
 @functools.lru_cache(maxsize=32)
@@ -819,12 +857,14 @@ def _collapse(product: Product) -> Product:
         only_at_start = edge.source in product.initial and graph.in_degree(edge.source) == 0
         if (product.modes[edge.source] is None and product.modes[edge.target] is not None
                 and reach[edge.target] and not any(
-                    enabled_after(product.system, edge, chain, only_at_start)
+                    _chain_clash(product, edge, chain) is None
+                    and enabled_after(product.system, edge, chain, only_at_start)
                     for _target, chain in reach[edge.target])):
             dead_ends.append(f"a possible time-lock in {_label(edge.target)} after "
                              f"{_label(edge.source)} -> {_label(edge.target)} (no chain of "
-                             "urgent edges out of it is enabled from every state the edge "
-                             f"can bring there; the states of {_label(edge.source)} are "
+                             "urgent edges out of it is enabled from every state and "
+                             "input value the edge can bring there; the states of "
+                             f"{_label(edge.source)} are "
                              f"bounded by {'Init and ' if only_at_start else ''}its "
                              "invariant only: one that implies the chain's guards and "
                              "invariants lets the check pass)")
@@ -849,6 +889,8 @@ def _collapse(product: Product) -> Product:
                          "only to modes where time cannot pass")
         for target, chain in targets:
             steps = (edge,) + chain
+            if _chain_clash(product, edge, chain) is not None:
+                continue            # the external values of the first step fail on the way
             via = tuple(step.target for step in steps[:-1])
             decision = Composer._combine([step.decision for step in steps])
             must = all(step.must for step in steps)
@@ -867,6 +909,17 @@ def _collapse(product: Product) -> Product:
     collapsed.dead_ends = dead_ends
     collapsed.time_s += time.perf_counter() - start
     return collapsed
+
+
+def _chain_clash(product: Product, entry: ProductEdge, chain) -> str | None:
+    """Why the external values that ``entry`` needs fail an invariant on ``chain`` (the
+    urgent edges after it, at the same instant), or None."""
+    context = _Context(product.system)
+    fixed = _external_values(context, entry.moves)
+    if not fixed:
+        return None
+    return next((clash for step in chain
+                 if (clash := _external_clash(context, fixed, step.target)) is not None), None)
 
 
 def _dead_ends(product: Product, graph: nx.MultiDiGraph, transient: list) -> list[str]:
@@ -1115,9 +1168,10 @@ def _implied(domain: _Rows, path: _Rows) -> bool:
     """Does every row of ``path`` hold on the whole of ``domain``? For each constraint
     ``a x < b`` (or ``<=``) the LP finds the domain with ``a x >= b`` (or ``>``) empty.
     A row that is a row of the domain, or one weakened, needs no LP (the invariants of
-    modes on the way repeat the source's). A constraint that reads a free input, an
+    modes on the way repeat the source's). A domain atom that gave no row is left out,
+    which only enlarges the domain. A path constraint that reads a free input, an
     equality on the path, or a set that is not a point or box gives False."""
-    if domain.undecided or path.undecided or path.equalities:
+    if path.undecided or path.equalities:
         return False
     known: dict[bytes, list[tuple[float, bool]]] = {}
     for a, b, strict in domain.rows:

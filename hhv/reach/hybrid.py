@@ -97,13 +97,23 @@ class LinearMode:
 
 @dataclass(frozen=True)
 class LinearEdge:
-    """From ``source`` to ``target`` where the guard's half-spaces hold; x := M x + c."""
+    """From ``source`` to ``target`` where the guard's half-spaces hold; x := M x + c.
+    ``strict`` marks the rows that must hold strictly (a witness's jump reads it; the
+    sets use the closure); empty: none. ``exact``, on an edge of the sets: the same
+    jump as a simulated witness must take it (every condition on the way, strict rows
+    marked), or None when it cannot be read exactly."""
 
     source: str
     target: str
     guard: tuple[tuple[np.ndarray, float], ...]
     M: np.ndarray
     c: np.ndarray
+    strict: tuple[bool, ...] = ()
+    exact: "LinearEdge | None" = None
+
+    def rows_strict(self) -> tuple[bool, ...]:
+        """Per row of the guard, whether it must hold strictly."""
+        return self.strict or (False,) * len(self.guard)
 
 
 @dataclass

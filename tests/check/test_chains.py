@@ -1,0 +1,155 @@
+"""Runs through chains of urgent edges (docs/composition.md, rules 3, 5 and 6), as every
+analysis must read them: the invariants of the transient modes on the way hold at the
+instant of the chain (strict ones strictly, with their disturbances), and the external
+inputs keep the values the first step needs until time can pass again. Each test is a
+fault an audit of 2026-12-17 found, and fails on the code before its fix."""
+
+import pytest
+
+from hhv.check.runner import check_file
+from hhv.check.verdict import Verdict
+
+# D sends k for ever: A's edges on k are urgent, so A's mode a is transient.
+LEADER = """\
+automaton D {
+  output event o : {k};
+  mode d { output { o = k; } }
+  initial d { }
+}
+"""
+
+# At t = 1 the clock row of w ends the visit; the only way on is w -> a -> b at once,
+# through the transient a whose invariant is A_INVARIANT.
+CLOCKED = LEADER + """\
+automaton A {
+  state s;
+  state t;
+  input event i : {k};
+  input disturbance q in box(-1, 1);
+  mode w { flow { der(s) = 0; der(t) = 1; } inv { t <= 1; } }
+  mode a { flow { der(s) = 0; der(t) = 0; } inv { A_INVARIANT; } }
+  mode b { flow { der(s) = 0; der(t) = 0; } }
+  initial w { s in point(S0); t in point(0); }
+  edge w -> a when t >= 1;
+  edge a -> b on k;
+}
+system S = D || A { connect D.o -> A.i; }
+"""
+
+
+def _check(tmp_path, text: str) -> dict:
+    path = tmp_path / "chain.hhv"
+    path.write_text(text)
+    return {r.property.split(".")[-1]: r for r in check_file(path)}
+
+
+@pytest.mark.parametrize("invariant, s0", [("s < 1", "1"), ("s + q <= 1", "3")],
+                         ids=["strict", "disturbance"])
+def test_a_chain_through_a_transient_invariant_that_fails_is_not_a_run(tmp_path,
+                                                                      invariant, s0):
+    """s = 1 fails a's strict invariant s < 1; s = 3 fails s + q <= 1 for every q. The
+    run is time-locked at t = 1 in w and never reaches b. Both were proved: the chain's
+    exact guard took the invariant closed, or left the disturbance's atom out."""
+    results = _check(tmp_path, CLOCKED.replace("A_INVARIANT", invariant).replace("S0", s0)
+                     + "property ev on S: eventually A in b within 2;\n"
+                     + "property ef on S: ctl EF A in b;\n"
+                     + "property ag on S: ctl AG not A in b;\n")
+    assert results["ev"].verdict is not Verdict.PROVED, results["ev"].message
+    assert results["ef"].verdict is not Verdict.PROVED, results["ef"].message
+    assert results["ag"].verdict is not Verdict.VIOLATED, results["ag"].message
+
+
+def test_an_always_witness_keeps_the_invariants_on_the_way(tmp_path):
+    """The sets reach b with s = 2 (they do not cut with a's invariant s <= 1), but no
+    run enters b: a's invariant fails on the way. The witness used to jump through a
+    and report a violation at t = 1 in b."""
+    results = _check(tmp_path, CLOCKED.replace("A_INVARIANT", "s <= 1").replace("S0", "2")
+                     + "property low on S: always A in b implies A.s < 1.5 "
+                       "with { horizon = 2; };\n")
+    assert results["low"].verdict is not Verdict.VIOLATED, results["low"].message
+
+
+def test_a_start_mode_with_a_self_loop_is_not_checked_on_init_alone(tmp_path):
+    """w's self-loop takes s from [0, 1] to [10, 11], where neither edge out of w is
+    enabled: a deadlock. Deadlock freedom was proved on Init, as if nothing entered w."""
+    results = _check(tmp_path, """\
+automaton A {
+  state s;
+  mode w { flow { der(s) = 0; } }
+  mode c { flow { der(s) = 0; } }
+  initial w { s in box(0, 1); }
+  edge w -> w when s <= 1 reset { s := s + 10; };
+  edge w -> c when s <= 1;
+}
+automaton B { mode m { } initial m { } }
+system S = A || B;
+property dl on S: deadlock_free except A in c;
+""")
+    assert results["dl"].verdict is not Verdict.PROVED, results["dl"].message
+
+
+def test_an_external_value_holds_through_the_chain(tmp_path):
+    """w -> a is taken on go; b's invariant needs e == stop at the same instant, which
+    the environment cannot give before time passes: the run is time-locked in a. And
+    w -> c on stop into c, whose invariant needs e == go, can never be taken. Both
+    deadlock-freedom properties were proved."""
+    chain = _check(tmp_path, LEADER + """\
+automaton A {
+  input event i : {k};
+  input event e : {go, stop};
+  mode w { }
+  mode a { }
+  mode b { inv { e == stop; } }
+  mode c { }
+  initial w { }
+  edge w -> a on go;
+  edge w -> c on stop;
+  edge a -> b on k;
+}
+system S = D || A { connect D.o -> A.i; }
+property dl on S: deadlock_free except A in b or A in c;
+""")
+    assert chain["dl"].verdict is Verdict.UNKNOWN, chain["dl"].message
+    assert "possible time-lock in (d, a)" in chain["dl"].message
+    plain = _check(tmp_path, """\
+automaton A {
+  input event e : {go, stop};
+  mode w { }
+  mode c { inv { e == go; } }
+  initial w { }
+  edge w -> c on stop;
+}
+automaton B { mode m { } initial m { } }
+system S = A || B;
+property dl on S: deadlock_free except A in c;
+""")
+    assert plain["dl"].verdict is Verdict.VIOLATED, plain["dl"].message
+
+
+def test_a_domain_atom_that_gives_no_row_only_enlarges_it(tmp_path):
+    """An unrelated component's ellipsoidal disturbance bound gives no LP row; the later
+    chain is still checked, on a larger domain, and deadlock freedom is proved."""
+    results = _check(tmp_path, LEADER + """\
+automaton A {
+  state s;
+  input event i : {k};
+  input event e : {go, stop};
+  mode w { flow { der(s) = 0; } }
+  mode a { flow { der(s) = 0; } }
+  mode b { flow { der(s) = 0; } inv { s <= 2; } }
+  mode c { flow { der(s) = 0; } }
+  initial w { s in box(0, 2); }
+  edge w -> a on go;
+  edge w -> c on stop;
+  edge a -> b on k;
+}
+automaton N {
+  state z (z1, z2);
+  input disturbance q (q1, q2) in ellipsoid([0; 0], eye(2));
+  mode n { flow { der(z) = -1 * z + q; } }
+  initial n { z in point([0; 0]); }
+}
+system S = D || A || N { connect D.o -> A.i; }
+property dl on S: deadlock_free except A in b or A in c;
+""")
+    assert results["dl"].verdict is Verdict.PROVED, results["dl"].message
