@@ -49,7 +49,7 @@ from hhv.compose.product import (
     composed_flows,
     initial_conditions,
 )
-from hhv.model.automaton import LinearConstraint
+from hhv.model.automaton import LinearConstraint, SetMembership
 from hhv.model.expr import AffineForm, AtomPolynomial, Var, VarKind, affine_form, \
     atom_polynomial
 from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKind, \
@@ -57,7 +57,7 @@ from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKi
 from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable, Unbounded
 from hhv.reach.hybrid import LinearEdge, LinearMode, _cuts, _rows, reach_hybrid, supports
-from hhv.sets import Box, Zonotope, to_zonotope
+from hhv.sets import Box, Point, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
 LIVENESS = "simulated run (bounded liveness)"
@@ -168,6 +168,13 @@ class _Linearised:
         found = []
         for atom in atoms:
             form = None
+            if isinstance(atom, SetMembership) and isinstance(atom.set, (Box, Point)):
+                rows = self._box_rows(atom, read)
+                if rows is not None:
+                    found += rows
+                    if strict is not None:
+                        strict += [False] * len(rows)
+                    continue
             if isinstance(atom, LinearConstraint):
                 left, right = affine_form(read(atom.lhs)), affine_form(read(atom.rhs))
                 if left is not None and right is not None:
@@ -187,6 +194,18 @@ class _Linearised:
             if strict is not None:
                 strict += [atom.op in ("<", ">")] * len(rows)
         return found
+
+    def _box_rows(self, atom: SetMembership, read) -> list | None:
+        """``e in box(low, high)`` (or a point) as the rows low <= e <= high, or None when
+        e is not affine in the states after ``read``."""
+        form = affine_form(read(atom.operand))
+        if form is None or any(v not in self.offsets for v in form.coefficients):
+            return None
+        a, c = self.matrix(form), form.constant[:, 0]
+        low, high = ((atom.set.c, atom.set.c) if isinstance(atom.set, Point)
+                     else (atom.set.low, atom.set.high))
+        return ([(a[k], float(high[k] - c[k])) for k in range(a.shape[0])]
+                + [(-a[k], float(c[k] - low[k])) for k in range(a.shape[0])])
 
     def path_edge(self, steps) -> LinearEdge:
         """The product edges ``steps``, taken one after the other at one instant, as
@@ -281,6 +300,10 @@ class _Mode:
     invariant: tuple
     enclosure: FlowEnclosure | None
     parts: tuple[str, ...]    # the component modes of the product mode
+    #: The invariant as a witness must keep it, (H, b, strict): every row, strict ones
+    #: marked, but the requirements'; None when an atom cannot be read exactly (not
+    #: linear in the states, or reading a disturbance): no witness runs through it.
+    exact: tuple | None
 
     def linear(self, ranges: dict | None) -> LinearMode:
         """The mode's linear flow: exact when it has no atoms; else the enclosure's
@@ -530,7 +553,8 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
                 a.modes[mode[i]].invariant.atoms,
                 lambda e, i=i, m=mode: linear.context.qualified(i, e, m))
         invariant = [(a, b) for a, b in invariant if _row_key(a, b) not in requirements]
-        modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure, mode))
+        modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure, mode,
+                           _exact_invariant(linear, mode, requirements)))
     edges = [linear.edge(e) for e in product.edges]
     initial, starts = [], {}
     for mode in product.initial:
@@ -541,7 +565,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
                 starts.setdefault(_mode_name(mode), []).extend(regions)
     try:
         if small_angle:
-            modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts)
+            modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts, m.exact)
                      for m in modes]
         linears = [m.linear(None) for m in modes]
     except Unbounded as reason:
@@ -551,6 +575,22 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     _CACHE.clear()                    # keep one run: the sets can be large
     _CACHE[key] = (model, analysis)
     return analysis
+
+
+def _exact_invariant(linear: "_Linearised", mode, requirements) -> tuple | None:
+    """:attr:`_Mode.exact` of the product mode."""
+    rows, strict = [], []
+    try:
+        for i, a in enumerate(linear.system.components):
+            rows += linear.halfspaces(a.modes[mode[i]].invariant.continuous,
+                                      lambda e, i=i, m=mode: linear.context.qualified(i, e, m),
+                                      strict)
+    except _Unsupported:
+        return None
+    keep = [k for k, (a, b) in enumerate(rows) if _row_key(a, b) not in requirements]
+    return (np.array([rows[k][0] for k in keep]).reshape(-1, linear.n),
+            np.array([rows[k][1] for k in keep], dtype=float),
+            np.array([strict[k] for k in keep], dtype=bool))
 
 
 def _check_runs(product) -> None:
@@ -942,10 +982,11 @@ def _disjuncts(predicate) -> list:
 
 def _regions(prop: Property, linear: "_Linearised", by_name: dict,
              whole_modes: bool = False) -> list[_Region] | None:
-    """The regions of ``never P`` (or, with ``whole_modes``, of ``eventually P``, where a
-    disjunct may be a mode formula alone: a region with no rows): each disjunct of P is
-    a conjunction of linear constraints and mode formulas; None when P has another
-    shape. ``by_name`` maps a product mode's name to an object with its ``parts``."""
+    """The regions of ``never P`` or ``eventually P``: each disjunct of P is a
+    conjunction of linear constraints and mode formulas; with ``whole_modes`` it may be
+    a mode formula alone (a region with no rows: the whole of those modes). None when P
+    has another shape. ``by_name`` maps a product mode's name to an object with its
+    ``parts``."""
     regions = []
     for disjunct in _disjuncts(prop.predicate):
         modal, rows, texts = [], [], []
@@ -997,6 +1038,9 @@ def _meets(flowpipe, region: _Region, horizon: float):
         keep = np.flatnonzero(piece.start_low + piece.starts_ends()[0] <= horizon)
         if not keep.size:
             continue
+        if not region.b.size:           # the whole mode: its first set is in it
+            meetings.append((piece, int(keep[0])))
+            continue
         least = -supports(-region.H, [piece.sets[j] for j in keep])    # sets x rows
         gap = least - region.b
         for j, row_gap in zip(keep, gap):
@@ -1035,7 +1079,7 @@ def check_never(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     shape = ("this analysis handles regions: conjunctions of linear constraints on states "
              "and mode formulas, joined by 'or'")
-    prepared = _prepared(model, prop, start, _regions)
+    prepared = _prepared(model, prop, start, functools.partial(_regions, whole_modes=True))
     if isinstance(prepared, Result):
         return prepared
     linear, analysis, step, regions = prepared
@@ -1088,11 +1132,14 @@ def check_never(model: Model, prop: Property) -> Result:
     if first_meeting is not None:
         region, meetings = first_meeting
         piece, k = meetings[0]
-        gap = -supports(-region.H, [piece.sets[k]])[0] - region.b
-        p = int(np.argmax(gap))           # the row closest to keeping the set out
-        others = np.arange(region.b.size) != p
-        row = Row(region.text, -region.H[p], -float(region.b[p]), region.modes,
-                  (region.H[others], region.b[others]) if others.any() else None)
+        if region.b.size:
+            gap = -supports(-region.H, [piece.sets[k]])[0] - region.b
+            p = int(np.argmax(gap))           # the row closest to keeping the set out
+            others = np.arange(region.b.size) != p
+            row = Row(region.text, -region.H[p], -float(region.b[p]), region.modes,
+                      (region.H[others], region.b[others]) if others.any() else None)
+        else:                                 # a whole mode: 0.x >= -1 holds in it
+            row = Row(region.text, np.zeros(linear.n), -1.0, region.modes)
         witness = find_region_witness(meetings, analysis.by_name, analysis.starts,
                                       row, prop.horizon, _layout(linear))
         if witness is not None:
@@ -1182,7 +1229,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
                 exact = False
                 continue
             if _changes(linear, edge, e.source, e.target):
-                out.append((edge, target))
+                out.append((edge, target, _needs_environment(linear, e)))
         return exact, out
 
     for mode in outside:
@@ -1200,7 +1247,9 @@ def check_eventually(model: Model, prop: Property) -> Result:
         last, when = run["entries"][-1][0], run["end_s"]
         how = (f"stays out of it up to t = {T:g} s, in {last}" if run["ends"] == "horizon"
                else f"is time-locked at t = {when:.4g} s in {last} (an invariant row "
-               "reaches its bound and no edge can be taken): a run that ends without it")
+               "reaches its bound and no edge can be taken"
+               + (" unless the environment sends an input, which it may never do"
+                  if run["waiting"] else "") + "): a run that ends without it")
         witness = _centred_run(linear, x0, run["entries"], when,
                                "where an invariant row reaches its bound")
         witness["ends"] = run["ends"]
@@ -1296,11 +1345,18 @@ def _exact_edge(linear: _Linearised, edge: ProductEdge) -> LinearEdge | None:
 
 def _needs_environment(linear: _Linearised, edge: ProductEdge) -> bool:
     """The product edge waits for the environment: a move of its first step is
-    triggered by, or reads, an input that no component drives (which may never come).
-    The later steps of a chain are urgent, so they read driven inputs only."""
-    first = edge.chain[0] if edge.chain else edge
-    return any(not linear.context.is_internal(linear.context.index[m.component], c.port)
-               for m in first.moves for c in m.edge.conditions)
+    triggered by, or reads, an input that no component drives (which may never come),
+    or the invariant of a mode it enters (on the way or at its end) needs such an
+    input at some value. The later steps of a chain are urgent, so their own triggers
+    and conditions read driven inputs only."""
+    context = linear.context
+    steps = edge.chain or (edge,)
+    if any(not context.is_internal(context.index[m.component], c.port)
+           for m in steps[0].moves for c in m.edge.conditions):
+        return True
+    return any(not context.is_internal(i, c.port)
+               for step in steps for i, a in enumerate(linear.system.components)
+               for c in a.modes[step.target[i]].invariant.discrete)
 
 
 def _time_lock_row(linear: _Linearised, mode, mode_of, sets: list[Zonotope],

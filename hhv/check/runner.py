@@ -76,10 +76,18 @@ def covering(model: Model, prop: Property, result: Result) -> Result:
     verdict drawn from all of its paths or sets (a proof, or the refutation of an
     existential property) may be false. A verdict with a witness is a run of the
     collapsed product replayed on the model, which is a run of the system either way,
-    and stands. The LMI certificates are about one component's loop and stand too.
+    and stands, unless it also claims that no edge can be taken at its end (a deadlock,
+    or a time-lock that ends an `eventually` counterexample): the edge into the dead end
+    is missing from the collapsed product, so that claim rests on all of its edges. The
+    LMI certificates are about one component's loop and stand too.
     """
-    if (prop.kind in CERTIFICATE_ANALYSES or result.witness is not None
-            or result.verdict not in (Verdict.PROVED, Verdict.VIOLATED)):
+    if prop.kind in CERTIFICATE_ANALYSES or result.verdict not in (Verdict.PROVED,
+                                                                   Verdict.VIOLATED):
+        return result
+    witness = result.witness if isinstance(result.witness, dict) else {}
+    claims_no_edge = prop.kind is PropertyKind.DEADLOCK_FREE or witness.get("ends") == \
+        "time-lock"
+    if result.witness is not None and not claims_no_edge:
         return result
     dead_ends = analysed_product(model.system(prop.system)).dead_ends
     if not dead_ends:

@@ -189,6 +189,8 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     if status != "found":
         return None
     (time_s, value, mode_name, visit), segments, times = run
+    if time_s > horizon * (1 + 1e-12):
+        return None            # late guards moved the violation past the horizon
     return {"kind": "simulated run", "constraint": row.text, "mode": mode_name,
             "time_s": time_s, "value": value, "limit": limit,
             "run": [{"mode": v.mode, "from_s": t}           # up to the violation's visit
@@ -229,11 +231,15 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
     delay = 0.0      # how much later than planned the run is (guards reached late)
     for j, mode in enumerate(path):
         times[j] += delay
-        H = np.array([h for h, _b in mode.invariant]).reshape(-1, x.size)
-        slack = np.array([b + 1e-9 * max(1.0, abs(b)) for _h, b in mode.invariant])
+        if mode.exact is None:
+            return "blocked", None         # its invariant cannot be read exactly
+        H, b, strict = mode.exact
+        rounding = 1e-9 * np.maximum(1.0, np.abs(b))
+        # H x <= slack for every row: strict rows clearly inside, closed ones up to rounding
+        slack = np.where(strict, b - rounding, b + rounding)
         xi = np.zeros(mode.U.G.shape[1])
         t = times[j]
-        if np.any(H @ x > slack):
+        if np.any(_outside(H, slack, strict, x[:, None])):
             blocked = True                 # the visit's invariant fails on entry
             if samples is None:
                 return "blocked", None
@@ -268,7 +274,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             # the run must be one of the model up to the violation, not after it
             seen = sol.y if t_hit is None else np.column_stack(
                 [sol.y[:, sol.t < t_hit], sol.sol(t_hit)])
-            if np.any(H @ seen > slack[:, None]):
+            if np.any(_outside(H, slack, strict, seen)):
                 blocked = True             # not a run of the model: an invariant fails
                 if samples is None:
                     return "blocked", None
@@ -286,7 +292,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                              lambda _t, y, guard=guard: max(h @ y - b for h, b in guard))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
-                if np.any(H @ late.y > slack[:, None]):
+                if np.any(_outside(H, slack, strict, late.y)):
                     return "blocked", None
                 delay += float(late.t_events[0][0]) - t
                 x = late.y_events[0][0]
@@ -294,6 +300,15 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 return "blocked", None      # the sets' guard holds, not every condition
             x = edge.M @ x + edge.c
     return ("blocked" if blocked else "none"), None
+
+
+def _outside(H: np.ndarray, slack: np.ndarray, strict: np.ndarray, Y: np.ndarray
+             ) -> np.ndarray:
+    """Per column of Y: whether it leaves the rows H y <= slack (strict rows: y must stay
+    below their slack, closed ones may reach it)."""
+    values = H @ Y
+    return np.any(np.where(strict[:, None], values >= slack[:, None],
+                           values > slack[:, None]), axis=0)
 
 
 def _flow(mode, xi: np.ndarray, t0: float, t1: float, x: np.ndarray, until=None):
@@ -646,13 +661,17 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
     ``goal(name)`` gives the regions of the goal in a mode, each as rows (H, b) (no
     rows: the whole mode); entering one (all its rows at once, an event of the
     integration) ends the search. ``edges(name)`` gives (exact, [(edge, target
-    PathMode)]) for a mode: the edges out of it (LinearEdge) with their targets, and
-    whether every edge out of it could be read exactly (only then may a time-lock be
-    claimed: an edge left out might be enabled). At a bound, an edge whose guard holds
-    and whose target's invariant holds after the reset is taken, to a state outside the
-    goal if there is one; if every such edge enters it, this run reaches it, and None is
-    returned. Returns {"entries": [(mode, time)], "end_s", "ends": "horizon" |
-    "time-lock"}."""
+    PathMode, waits)]) for a mode: the edges out of it (LinearEdge) with their targets
+    and whether each waits for an external event or input value (which the environment
+    may never send), and whether every edge out of it could be read exactly (only then
+    may a time-lock be claimed: an edge left out might be enabled). At a bound, an edge
+    whose guard holds and whose target's invariant holds after the reset (strict rows
+    strictly) is taken, to a state outside the goal if there is one; if every such edge
+    enters it and one of them does not wait for the environment, this run reaches it,
+    and None is returned; if they all wait, the environment sends nothing and the run is
+    time-locked there. Returns {"entries": [(mode, time)], "end_s", "ends": "horizon" |
+    "time-lock"}, and with a time-lock "waiting": whether an edge waits for the
+    environment there."""
     x, t = np.asarray(x0, dtype=float), 0.0
     entries = [(mode.name, 0.0)]
     for _event in range(PATH_EVENTS):
@@ -677,18 +696,22 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
         t, x = float(sol.t_events[hit][0]), sol.y_events[hit][0]
         exact, out = edges(mode.name)
         enabled = []
-        for edge, target in out:
+        for edge, target, waits in out:
             after = edge.M @ x + edge.c
-            if _guard_holds(edge, x) and np.all(
-                    target.H @ after <= target.b + 1e-9 * np.maximum(1.0, np.abs(target.b))):
-                enabled.append((target, after))
-        outside = [(target, after) for target, after in enabled
+            slack = 1e-9 * np.maximum(1.0, np.abs(target.b))
+            values = target.H @ after
+            if _guard_holds(edge, x) and np.all(np.where(
+                    target.strict, values < target.b - slack, values <= target.b + slack)):
+                enabled.append((target, after, waits))
+        outside = [(target, after) for target, after, _waits in enabled
                    if not _in_goal(goal(target.name), after)]
         if outside:
             mode, x = outside[0]
             entries.append((mode.name, t))
-        elif enabled or not exact or not _leaves(mode, mode.H[hit], x):
+        elif (not all(waits for _target, _after, waits in enabled) or not exact
+              or not _leaves(mode, mode.H[hit], x)):
             return None
         else:
-            return {"entries": entries, "end_s": t, "ends": "time-lock"}
+            return {"entries": entries, "end_s": t, "ends": "time-lock",
+                    "waiting": bool(enabled)}
     return None

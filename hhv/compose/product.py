@@ -298,33 +298,31 @@ def _discrete_ok(context: _Context, i: int, condition: DiscreteCondition,
     return value in condition.values, value
 
 
-def _external_values(context: _Context, moves: Iterable[Move]) -> dict[tuple[int, str], set]:
-    """Per external input (component, port) that the moves' triggers and conditions
-    read: the values they allow. The port holds one of them at the instant of the
-    move, and through the chain of urgent edges after it (the environment acts again
-    only when time can pass: run to completion, docs/composition.md rule 3)."""
-    fixed: dict[tuple[int, str], set] = {}
+def _external_values(context: _Context, moves: Iterable[Move],
+                     modes: Iterable[ModeTuple]) -> dict[tuple[int, str], set] | None:
+    """Per external input (component, port) that the moves' triggers and conditions,
+    or the invariants of ``modes``, read: the values they all allow at one instant; None
+    when some input has none. The values hold from the moves through the chain of
+    urgent edges after them: the environment acts again only when time can pass (run
+    to completion, docs/composition.md rule 3)."""
+    allowed: dict[tuple[int, str], set] = {}
+
+    def need(i: int, condition: DiscreteCondition) -> bool:
+        if context.is_internal(i, condition.port):
+            return True
+        key = (i, condition.port)
+        allowed[key] = allowed.get(key, set(condition.values)) & set(condition.values)
+        return bool(allowed[key])
+
     for move in moves:
         i = context.index[move.component]
-        for condition in move.edge.conditions:
-            if not context.is_internal(i, condition.port):
-                allowed = fixed.setdefault((i, condition.port), set(condition.values))
-                allowed &= set(condition.values)
-    return fixed
-
-
-def _external_clash(context: _Context, fixed: dict[tuple[int, str], set],
-                    mode: ModeTuple) -> str | None:
-    """Why an invariant of ``mode`` fails for the external values ``fixed``
-    (:func:`_external_values`), or None."""
-    for i, a in enumerate(context.automata):
-        for condition in a.modes[mode[i]].invariant.discrete:
-            allowed = fixed.get((i, condition.port))
-            if allowed is not None and not allowed & set(condition.values):
-                return (f"the edge needs {condition.port} in {{{', '.join(sorted(allowed))}}}"
-                        f" and the invariant of {_label(mode)} {_needs(condition)} at the "
-                        "same instant")
-    return None
+        if not all(need(i, c) for c in move.edge.conditions):
+            return None
+    for mode in modes:
+        for i, a in enumerate(context.automata):
+            if not all(need(i, c) for c in a.modes[mode[i]].invariant.discrete):
+                return None
+    return allowed
 
 
 # ---------------------------------------------------------------------------------------
@@ -707,9 +705,10 @@ class Composer:
                         self._drop("edge", _edge_label(mode, target, moves),
                                    f"target mode dropped: {rejected[target]}")
                         continue
-                clash = _external_clash(context, _external_values(context, moves), target)
-                if clash is not None:
-                    self._drop("edge", _edge_label(mode, target, moves), clash)
+                if _external_values(context, moves, [target]) is None:
+                    self._drop("edge", _edge_label(mode, target, moves), "an external input "
+                               "would need two values at once: the edge's and the target "
+                               "invariant's")
                     continue
                 decision, must = self.edge_info(mode, target, moves)
                 if decision is not None and decision.status is Emptiness.EMPTY:
@@ -857,7 +856,7 @@ def _collapse(product: Product) -> Product:
         only_at_start = edge.source in product.initial and graph.in_degree(edge.source) == 0
         if (product.modes[edge.source] is None and product.modes[edge.target] is not None
                 and reach[edge.target] and not any(
-                    _chain_clash(product, edge, chain) is None
+                    _inputs_throughout(product, edge, chain)
                     and enabled_after(product.system, edge, chain, only_at_start)
                     for _target, chain in reach[edge.target])):
             dead_ends.append(f"a possible time-lock in {_label(edge.target)} after "
@@ -889,8 +888,9 @@ def _collapse(product: Product) -> Product:
                          "only to modes where time cannot pass")
         for target, chain in targets:
             steps = (edge,) + chain
-            if _chain_clash(product, edge, chain) is not None:
-                continue            # the external values of the first step fail on the way
+            if _external_values(_Context(product.system), edge.moves,
+                                [step.target for step in steps]) is None:
+                continue            # an external input would need two values at once
             via = tuple(step.target for step in steps[:-1])
             decision = Composer._combine([step.decision for step in steps])
             must = all(step.must for step in steps)
@@ -911,15 +911,24 @@ def _collapse(product: Product) -> Product:
     return collapsed
 
 
-def _chain_clash(product: Product, entry: ProductEdge, chain) -> str | None:
-    """Why the external values that ``entry`` needs fail an invariant on ``chain`` (the
-    urgent edges after it, at the same instant), or None."""
+def _inputs_throughout(product: Product, entry: ProductEdge, chain) -> bool:
+    """Do the invariants on ``chain`` (the urgent edges after ``entry``, at its instant)
+    hold for every value of the external inputs that ``entry`` can be taken with (the
+    values its trigger, its conditions and its target's invariant allow)? An input
+    that the entry leaves free may have any value, or none."""
     context = _Context(product.system)
-    fixed = _external_values(context, entry.moves)
-    if not fixed:
-        return None
-    return next((clash for step in chain
-                 if (clash := _external_clash(context, fixed, step.target)) is not None), None)
+    domain = _external_values(context, entry.moves, [entry.target])
+    if domain is None:
+        return False
+    for step in chain:
+        for i, a in enumerate(context.automata):
+            for condition in a.modes[step.target[i]].invariant.discrete:
+                if context.is_internal(i, condition.port):
+                    continue
+                values = domain.get((i, condition.port))
+                if values is None or not values <= set(condition.values):
+                    return False
+    return True
 
 
 def _dead_ends(product: Product, graph: nx.MultiDiGraph, transient: list) -> list[str]:

@@ -1422,7 +1422,7 @@ class _AutomatonBuilder:
             index = state.components.index(component)
             shape, unit = (1, 1), state.units[index]
         if isinstance(rhs, E.Const) and rhs.shape == (1, 1) and rhs.value[0, 0] == 0:
-            rhs = E.Const(shape, None, np.zeros(shape))
+            rhs = E.Const(shape, rhs.unit, np.zeros(shape))   # 0 for a vector, its unit kept
         if rhs.shape != shape:
             _fail(Code.DIMENSION_MISMATCH, f"der({key}) is {_dims(shape)} but the right-hand side "
                   f"is {_dims(rhs.shape)}", eq.value.span)

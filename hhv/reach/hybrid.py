@@ -517,7 +517,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
         images = ([(regions, edge.M, np.asarray(edge.c, dtype=float))]
                   if len(regions) > 1 else None)
-        if first < horizon:
+        if first <= horizon + _TIME_TOL * max(1.0, horizon):   # a jump at the horizon too
             out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low),
                         images))
     return piece, out, reason

@@ -153,3 +153,61 @@ system S = D || A || N { connect D.o -> A.i; }
 property dl on S: deadlock_free except A in b or A in c;
 """)
     assert results["dl"].verdict is Verdict.PROVED, results["dl"].message
+
+
+def test_a_deadlock_counterexample_does_not_stand_on_a_zero_time_cycle(tmp_path):
+    """After go, A loops a -> b -> a at one instant for ever (Zeno): w is left, so it is
+    no deadlock. The collapse drops the cycle, so (d, w) had no edge, and its replayed
+    run was taken as the witness of a deadlock (a second audit of 2026-12-17)."""
+    results = _check(tmp_path, LEADER + """\
+automaton A {
+  input event i : {k};
+  input event e : {go, stop};
+  mode w { }
+  mode a { }
+  mode b { }
+  initial w { }
+  edge w -> a on go;
+  edge a -> b on k;
+  edge b -> a on k;
+}
+system S = D || A { connect D.o -> A.i; }
+property dl on S: deadlock_free;
+""")
+    assert results["dl"].verdict is Verdict.UNKNOWN, results["dl"].message
+
+
+@pytest.mark.parametrize("edges, invariants, false", [
+    ("edge w -> a on {go, stop}; edge a -> c on k;", {"a": "", "b": "", "c": "e == go;"},
+     ("ev", "dl", "ag")),
+    ("edge w -> a when t >= 1; edge a -> b on k; edge b -> c on k;",
+     {"a": "e == go;", "b": "e == stop;", "c": ""}, ("ev", "dl", "ag")),
+    ("edge w -> a when t >= 1; edge a -> c on k;", {"a": "e == go;", "b": "", "c": ""},
+     ("ev", "dl")),
+], ids=["set trigger", "two values on the way", "a value on the way"])
+def test_external_values_on_the_way(tmp_path, edges, invariants, false):
+    """On stop (the set trigger's other value), c's invariant e == go fails at the
+    instant of the chain; where a needs go and b stop at one instant, the chain cannot
+    finish: the run is time-locked in a transient mode. Where a needs go and the
+    environment holds stop or sends nothing at t = 1, it is time-locked in w (AG still
+    holds there). Each gave false proofs of deadlock freedom, AG or
+    `eventually`."""
+    results = _check(tmp_path, LEADER + f"""\
+automaton A {{
+  state t;
+  input event i : {{k}};
+  input event e : {{go, stop}};
+  mode w {{ flow {{ der(t) = 1; }} inv {{ t <= 1; }} }}
+  mode a {{ flow {{ der(t) = 0; }} inv {{ {invariants['a']} }} }}
+  mode b {{ flow {{ der(t) = 0; }} inv {{ {invariants['b']} }} }}
+  mode c {{ flow {{ der(t) = 0; }} inv {{ {invariants['c']} }} }}
+  initial w {{ t in point(0); }}
+  {edges}
+}}
+system S = D || A {{ connect D.o -> A.i; }}
+property ev on S: eventually A in c within 2;
+property dl on S: deadlock_free except A in c;
+property ag on S: ctl AG (A in w or A in c);
+""")
+    for name in false:
+        assert results[name].verdict is not Verdict.PROVED, (name, results[name].message)

@@ -59,6 +59,36 @@ def test_a_time_lock_is_a_counterexample(tmp_path):
     assert result.witness["time_s"] == pytest.approx(2.0, abs=1e-9)
 
 
+def test_an_edge_that_waits_for_the_environment_can_be_refused(tmp_path):
+    """At t = 1 the invariant ends w, and the only way on, into the goal, needs the
+    external event go, which the environment may never send: the run is time-locked
+    in w (it was unknown: the search took every enabled edge as one the run must
+    take). Without the event, the same edge is taken by the system, and every run
+    reaches g by t = 1."""
+    spec = """\
+automaton A {
+  state t;
+  input event e : {go};
+  mode w { flow { der(t) = 1; } inv { t <= 1; } }
+  mode g { flow { der(t) = 0; } }
+  initial w { t in point(0); }
+  edge w -> g TRIGGER;
+}
+automaton B { mode m { } initial m { } }
+system S = A || B;
+property ev on S: eventually A in g within 5;
+"""
+    path = tmp_path / "waits.hhv"
+    path.write_text(spec.replace("TRIGGER", "on go when t >= 1"))
+    (waits,) = check_file(path)
+    assert waits.verdict is Verdict.VIOLATED and waits.witness["ends"] == "time-lock"
+    assert "unless the environment sends" in waits.message
+    assert waits.witness["time_s"] == pytest.approx(1.0, abs=1e-9)
+    path.write_text(spec.replace("TRIGGER", "when t >= 1"))
+    (forced,) = check_file(path)
+    assert forced.verdict is Verdict.PROVED, forced.message
+
+
 def test_the_search_takes_an_edge_that_avoids_the_goal(tmp_path):
     """From a, the invariant x <= 1 ends the mode at t = 1; there the run may jump to b
     (x >= 1) or, on the event hold, to `stuck`, which avoids b and is time-locked at

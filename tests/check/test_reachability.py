@@ -564,16 +564,20 @@ property over on Room: never Heater.x > 1.5 and Heater in on
     assert result.witness["value"] > 1.5        # x, past the switching level
 
 
-def test_never_of_modes_alone_is_left_to_the_product(tmp_path):
-    """`never Heater in off` has no state region: the reachable sets do not decide it
-    (a CTL property on the product does), so the verdict is unknown, with the shape
-    that this analysis handles."""
+def test_never_of_a_mode_alone_is_decided_by_the_sets(tmp_path):
+    """`never Heater in off` asks when the mode is reached, which the untimed product
+    cannot tell: the heater first switches off at about 1 s (x from [0.6, 0.7] to 1.5
+    under x' = -x + 2 + d), so within 0.5 s no set is in off (proved), and within 5 s
+    a simulated run enters it (violated; it was unknown)."""
     path = tmp_path / "modes.hhv"
     path.write_text(ROOM.split("property warm")[0] + """\
-property off on Room: never Heater in off with { horizon = 5 [s]; };
+property soon on Room: never Heater in off with { horizon = 0.5 [s]; };
+property later on Room: never Heater in off with { horizon = 5 [s]; };
 """)
-    (result,) = check_file(path)
-    assert result.verdict is Verdict.UNKNOWN and "regions" in result.message
+    soon, later = check_file(path)
+    assert soon.verdict is Verdict.PROVED, soon.message
+    assert later.verdict is Verdict.VIOLATED, later.message
+    assert later.witness["mode"] == "(off, run)" and 0.8 < later.witness["time_s"] < 1.2
 
 
 def test_never_is_never_proved_when_a_simulation_enters_the_region(tmp_path, planar):
@@ -902,3 +906,73 @@ def test_every_way_into_an_initial_mode_at_time_0_is_in_its_sets(tmp_path):
     assert results["low"].verdict is not Verdict.PROVED, results["low"].message
     assert results["high"].verdict is Verdict.PROVED, results["high"].message
     assert results["high"].margin == pytest.approx(10.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("invariant", ["x in box(-1, 1)", "x + q <= 1"],
+                         ids=["box", "disturbance"])
+def test_a_witness_keeps_every_atom_of_the_invariant(tmp_path, invariant):
+    """x' = 1 under the invariant: every run is time-locked when x reaches its bound, so
+    x never reaches 1.5. The sets left the atom out (a set or a disturbance), which only
+    enlarges them, but the witness did too, and simulated past the bound to a false
+    violation (a second audit of 2026-12-17). A box is now read as its rows."""
+    path = tmp_path / "inv.hhv"
+    path.write_text(f"""\
+automaton A {{
+  state x;
+  input disturbance q in box(0, 1);
+  mode m {{ flow {{ der(x) = 1; }} inv {{ {invariant}; }} }}
+  initial m {{ x in point(0); }}
+}}
+automaton C {{ state c; mode k {{ flow {{ der(c) = 1; }} }} initial k {{ c in point(0); }} }}
+system S = A || C;
+property al on S: always A.x <= 1.5 with {{ horizon = 3; }};
+property nv on S: never A.x >= 1.5 with {{ horizon = 3; }};
+""")
+    for result in check_file(path):
+        assert result.verdict is not Verdict.VIOLATED, (result.property, result.message)
+        if invariant.startswith("x in"):
+            assert result.verdict is Verdict.PROVED, result.message
+
+
+def test_a_jump_at_the_horizon_is_kept(tmp_path):
+    """b is entered at t = 1 exactly, the horizon: `never A in b` must not be proved (the
+    jump was dropped when it came at the horizon itself)."""
+    path = tmp_path / "at_horizon.hhv"
+    path.write_text("""\
+automaton A {
+  state t;
+  mode w { flow { der(t) = 1; } inv { t <= 1; } }
+  mode b { flow { der(t) = 1; } }
+  initial w { t in point(0); }
+  edge w -> b when t >= 1;
+}
+automaton C { state c; mode m { flow { der(c) = 1; } } initial m { c in point(0); } }
+system S = A || C;
+property nb on S: never A in b with { horizon = 1; step = 0.01; };
+property later on S: never A in b with { horizon = 1.5; step = 0.01; };
+""")
+    at, later = check_file(path)
+    assert at.verdict is not Verdict.PROVED, at.message
+    assert later.verdict is Verdict.VIOLATED, later.message
+
+
+def test_a_witness_after_the_horizon_is_no_violation(tmp_path):
+    """b is entered at t = ln(1/(1 - 0.63578)) = 1.01 s, after the horizon of 1 s; with a
+    coarse step the sets reach it early, and the late-guard shift of the witness moved
+    its entry past the horizon, which was reported as a violation."""
+    path = tmp_path / "late.hhv"
+    path.write_text("""\
+automaton A {
+  state x;
+  mode w { flow { der(x) = 1 - x; } inv { x <= 0.6357810204284766; } }
+  mode b { flow { der(x) = 0; } }
+  initial w { x in point(0); }
+  edge w -> b when x >= 0.6357810204284766;
+}
+automaton C { state c; mode m { flow { der(c) = 1; } } initial m { c in point(0); } }
+system S = A || C;
+property nb on S: never A in b with { horizon = 1; step = 0.25; };
+property al on S: always A in b implies A.x <= 0.1 with { horizon = 1; step = 0.25; };
+""")
+    for result in check_file(path):
+        assert result.verdict is not Verdict.VIOLATED, (result.property, result.message)

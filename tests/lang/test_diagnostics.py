@@ -364,6 +364,19 @@ def test_unit_mismatch_initial_set(tmp_path):
     assert 20 <= d.span.column <= 26, _describe(d)  # on point(...) or on 5 [s]
 
 
+def test_a_zero_flow_keeps_its_unit(tmp_path):
+    # `der(x) = 0` fits any state, but a zero written with a unit is checked like any
+    # other right-hand side (it was broadcast without its unit, and accepted)
+    d = single(tmp_path, """\
+        automaton A {
+          state x [m];
+          mode m { flow { der(x) = 0 [kg]; } }
+          initial m { x in point(0 [m]); }
+        }
+        """)
+    assert (d.code, d.span.line, d.span.column) == (Code.UNIT_MISMATCH, 3, 28), _describe(d)
+
+
 def test_unit_mismatch_disturbance_bound(tmp_path):
     d = single(tmp_path, """\
         automaton A {
