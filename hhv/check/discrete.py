@@ -27,6 +27,8 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
+import networkx as nx
+
 from hhv.check.reachability import timed_run
 from hhv.check.verdict import Result, Verdict
 from hhv.compose.product import (
@@ -433,14 +435,18 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
     empty = _no_run(model, prop, product, start, method)
     if empty is not None:
         return empty
-    exempt = {m for m in kripke.nodes
+    graph = product.graph()
+    reachable = set(product.initial).union(*(nx.descendants(graph, m)
+                                             for m in product.initial))
+    nodes = [m for m in kripke.nodes if m in reachable]
+    exempt = {m for m in nodes
               if prop.predicate is not None and kripke.holds(prop.predicate, m)}
     outgoing: dict[ModeTuple, list[ProductEdge]] = {m: [] for m in kripke.nodes}
     for edge in product.edges:
         outgoing[edge.source].append(edge)
-    stuck = [m for m in kripke.nodes if m not in exempt and not outgoing[m]]
+    stuck = [m for m in nodes if m not in exempt and not outgoing[m]]
     if not stuck:
-        unsure = [m for m in kripke.nodes if m not in exempt
+        unsure = [m for m in nodes if m not in exempt
                   and not any(e.must for e in outgoing[m])
                   and not _enabled_at_start(system, product, m, outgoing[m])]
         if not unsure:
@@ -467,6 +473,10 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
                            f"{_labels(path[-1:])}, reached by {_labels(path)}: "
                            f"{_SIMULATED}{_reached(run)}", run,
                            method=f"{method}, simulated run")
+    if not paths:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible deadlock in "
+                       f"{_labels(stuck[:1])}, on no path of the abstraction found",
+                       method=method)
     path = min(paths, key=len)
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible deadlock in "
                    f"{_labels(path[-1:])} after {_labels(path)}: only timing can tell whether "

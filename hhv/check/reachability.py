@@ -300,9 +300,10 @@ class _Mode:
     invariant: tuple
     enclosure: FlowEnclosure | None
     parts: tuple[str, ...]    # the component modes of the product mode
-    #: The invariant as a witness must keep it, (H, b, strict): every row, strict ones
-    #: marked, but the requirements'; None when an atom cannot be read exactly (not
-    #: linear in the states, or reading a disturbance): no witness runs through it.
+    #: The invariant as a witness must keep it, (H, b, strict, row keys): every row,
+    #: strict ones marked (a witness drops those its property restates, Row.waived);
+    #: None when an atom cannot be read exactly (not linear in the states, or reading a
+    #: disturbance): no witness runs through it.
     exact: tuple | None
 
     def linear(self, ranges: dict | None) -> LinearMode:
@@ -447,18 +448,23 @@ def _small_angle(mode: _Mode) -> tuple[np.ndarray, Zonotope]:
 
 def _requirement_rows(model: Model, linear: "_Linearised") -> set[bytes]:
     """The rows that the system's `always` and `never` properties require, for
-    :func:`_reach`: each row a.x < b of an `always`, and for each row a.x < b of a
-    `never` region the row -a.x <= -b that keeps a state out of the region."""
+    :func:`_reach`: each row a.x < b of an `always`, and the row -a.x <= -b that keeps a
+    state out of a `never` region of one row a.x >= b (a region of several rows is
+    left by breaking any one of them, so none of them restates an invariant)."""
     keys = set()
     for prop in model.properties:
         if prop.kind not in (PropertyKind.ALWAYS, PropertyKind.NEVER) \
                 or prop.system != linear.system.name:
             continue
         sign = 1.0 if prop.kind is PropertyKind.ALWAYS else -1.0
-        for atom in _atoms(prop.predicate):
-            if not isinstance(atom, LinearConstraint):
+        groups = ([_atoms(prop.predicate)] if prop.kind is PropertyKind.ALWAYS else
+                  [conjuncts(d) for d in _disjuncts(prop.predicate)])
+        for atoms in groups:
+            bounds = [bound for atom in atoms if isinstance(atom, LinearConstraint)
+                      for bound in atom.bounds()]
+            if prop.kind is PropertyKind.NEVER and len(bounds) != 1:
                 continue
-            for form, limit, _strict in atom.bounds():
+            for form, limit, _strict in bounds:
                 try:
                     keys.add(_row_key(sign * linear.matrix(form)[0], sign * limit))
                 except _Unsupported:
@@ -554,7 +560,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
                 lambda e, i=i, m=mode: linear.context.qualified(i, e, m))
         invariant = [(a, b) for a, b in invariant if _row_key(a, b) not in requirements]
         modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure, mode,
-                           _exact_invariant(linear, mode, requirements)))
+                           _exact_invariant(linear, mode)))
     edges = [linear.edge(e) for e in product.edges]
     initial, starts = [], {}
     for mode in product.initial:
@@ -577,7 +583,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     return analysis
 
 
-def _exact_invariant(linear: "_Linearised", mode, requirements) -> tuple | None:
+def _exact_invariant(linear: "_Linearised", mode) -> tuple | None:
     """:attr:`_Mode.exact` of the product mode."""
     rows, strict = [], []
     try:
@@ -587,10 +593,9 @@ def _exact_invariant(linear: "_Linearised", mode, requirements) -> tuple | None:
                                       strict)
     except _Unsupported:
         return None
-    keep = [k for k, (a, b) in enumerate(rows) if _row_key(a, b) not in requirements]
-    return (np.array([rows[k][0] for k in keep]).reshape(-1, linear.n),
-            np.array([rows[k][1] for k in keep], dtype=float),
-            np.array([strict[k] for k in keep], dtype=bool))
+    return (np.array([a for a, _b in rows]).reshape(-1, linear.n),
+            np.array([b for _a, b in rows], dtype=float), np.array(strict, dtype=bool),
+            [_row_key(a, b) for a, b in rows])
 
 
 def _check_runs(product) -> None:
@@ -769,7 +774,9 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
                        f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
                        _certificate(flowpipe, step, rounds, report))
-    witness = find_witness(guide, bounds, by_name, starts, rows, prop.horizon,
+    waived = tuple((_row_key(r.a, r.limit), r.modes) for r in rows)
+    witness = find_witness(guide, bounds, by_name, starts,
+                           [replace(r, waived=waived) for r in rows], prop.horizon,
                            _layout(linear))
     if witness is not None:
         return _result(model, prop, Verdict.VIOLATED, start,
@@ -1140,6 +1147,8 @@ def check_never(model: Model, prop: Property) -> Result:
                       (region.H[others], region.b[others]) if others.any() else None)
         else:                                 # a whole mode: 0.x >= -1 holds in it
             row = Row(region.text, np.zeros(linear.n), -1.0, region.modes)
+        row = replace(row, waived=tuple((_row_key(-r.H[0], -r.b[0]), r.modes)
+                                        for r in regions if r.b.size == 1))
         witness = find_region_witness(meetings, analysis.by_name, analysis.starts,
                                       row, prop.horizon, _layout(linear))
         if witness is not None:

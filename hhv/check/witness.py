@@ -65,13 +65,17 @@ class Row:
     (None: in every mode); ``text`` is the constraint as the spec writes it.
 
     A violation is a state with a.x >= limit and, when ``side`` is given (a matrix S
-    and limits s), S x <= s as well: for ``never P``, the state lies in P's region."""
+    and limits s), S x <= s as well: for ``never P``, the state lies in P's region.
+    ``waived``: the invariant rows that the property restates, as (row key, the modes
+    where it applies or None); a witness need not keep them there (docs/reachability.md
+    4, requirements), and keeps every other invariant row."""
 
     text: str
     a: np.ndarray
     limit: float
     modes: frozenset[str] | None = None
     side: tuple[np.ndarray, np.ndarray] | None = None
+    waived: tuple = ()
 
     def applies(self, mode: str) -> bool:
         return self.modes is None or mode in self.modes
@@ -233,10 +237,11 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
         times[j] += delay
         if mode.exact is None:
             return "blocked", None         # its invariant cannot be read exactly
-        H, b, strict = mode.exact
-        rounding = 1e-9 * np.maximum(1.0, np.abs(b))
-        # H x <= slack for every row: strict rows clearly inside, closed ones up to rounding
-        slack = np.where(strict, b - rounding, b + rounding)
+        H, b, strict, keys = mode.exact
+        keep = np.array([not any(key == k and (m is None or mode.name in m)
+                                 for k, m in row.waived) for key in keys], dtype=bool)
+        H, b, strict = H[keep], b[keep], strict[keep]
+        slack = _slack(b, strict)
         xi = np.zeros(mode.U.G.shape[1])
         t = times[j]
         if np.any(_outside(H, slack, strict, x[:, None])):
@@ -300,6 +305,14 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 return "blocked", None      # the sets' guard holds, not every condition
             x = edge.M @ x + edge.c
     return ("blocked" if blocked else "none"), None
+
+
+def _slack(b: np.ndarray, strict: np.ndarray) -> np.ndarray:
+    """The bounds that :func:`_outside` compares with for rows H y <= b (strict ones
+    where ``strict``): strict rows must hold clearly, closed ones up to rounding (1e-9
+    relative)."""
+    rounding = 1e-9 * np.maximum(1.0, np.abs(b))
+    return np.where(strict, b - rounding, b + rounding)
 
 
 def _outside(H: np.ndarray, slack: np.ndarray, strict: np.ndarray, Y: np.ndarray
@@ -607,12 +620,13 @@ def _leaves(mode: PathMode, h: np.ndarray, x: np.ndarray) -> bool:
 
 
 def _guard_holds(edge, x: np.ndarray) -> bool:
-    """Every row of the edge's guard holds at x: up to rounding, strict rows clearly."""
-    for (h, b), strict in zip(edge.guard, edge.rows_strict()):
-        slack = 1e-9 * max(1.0, abs(b))
-        if (h @ x >= b - slack) if strict else (h @ x > b + slack):
-            return False
-    return True
+    """Every row of the edge's guard holds at x (:func:`_slack`)."""
+    if not edge.guard:
+        return True
+    H = np.array([h for h, _b in edge.guard])
+    b = np.array([b for _h, b in edge.guard], dtype=float)
+    strict = np.array(edge.rows_strict(), dtype=bool)
+    return not _outside(H, _slack(b, strict), strict, x[:, None])[0]
 
 
 def _below(guard):
@@ -698,10 +712,9 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
         enabled = []
         for edge, target, waits in out:
             after = edge.M @ x + edge.c
-            slack = 1e-9 * np.maximum(1.0, np.abs(target.b))
-            values = target.H @ after
-            if _guard_holds(edge, x) and np.all(np.where(
-                    target.strict, values < target.b - slack, values <= target.b + slack)):
+            if _guard_holds(edge, x) and not _outside(
+                    target.H, _slack(target.b, target.strict), target.strict,
+                    after[:, None])[0]:
                 enabled.append((target, after, waits))
         outside = [(target, after) for target, after, _waits in enabled
                    if not _in_goal(goal(target.name), after)]

@@ -705,10 +705,11 @@ class Composer:
                         self._drop("edge", _edge_label(mode, target, moves),
                                    f"target mode dropped: {rejected[target]}")
                         continue
-                if _external_values(context, moves, [target]) is None:
+                if _external_values(context, moves, [mode, target]) is None:
                     self._drop("edge", _edge_label(mode, target, moves), "an external input "
-                               "would need two values at once: the edge's and the target "
-                               "invariant's")
+                               "would need two values at once: the edge's and an "
+                               "invariant's (the source's, before the jump, or the "
+                               "target's, after it)")
                     continue
                 decision, must = self.edge_info(mode, target, moves)
                 if decision is not None and decision.status is Emptiness.EMPTY:
@@ -848,7 +849,8 @@ def _collapse(product: Product) -> Product:
     dead_ends = _dead_ends(product, graph, transient)
     for mode in product.initial:    # at time 0, Init is known: every state must get out
         if product.modes[mode] is not None and reach[mode] and not any(
-                enabled_throughout_init(product.system, mode, chain)
+                _inputs_throughout(product, (), [mode], chain)
+                and enabled_throughout_init(product.system, mode, chain)
                 for _target, chain in reach[mode]):
             dead_ends.append(f"a possible time-lock at time 0 in {_label(mode)} (no chain of "
                              "urgent edges out of it is enabled from every initial state)")
@@ -856,7 +858,8 @@ def _collapse(product: Product) -> Product:
         only_at_start = edge.source in product.initial and graph.in_degree(edge.source) == 0
         if (product.modes[edge.source] is None and product.modes[edge.target] is not None
                 and reach[edge.target] and not any(
-                    _inputs_throughout(product, edge, chain)
+                    _inputs_throughout(product, edge.moves, [edge.source, edge.target],
+                                       chain)
                     and enabled_after(product.system, edge, chain, only_at_start)
                     for _target, chain in reach[edge.target])):
             dead_ends.append(f"a possible time-lock in {_label(edge.target)} after "
@@ -869,9 +872,12 @@ def _collapse(product: Product) -> Product:
                              "invariants lets the check pass)")
     initial: list[ModeTuple] = []
     initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = {}
+    context = _Context(product.system)
     for mode in product.initial:
         found = [(mode, ())] if product.modes[mode] is None else reach[mode]
         for target, chain in found:
+            if _external_values(context, (), [mode] + [s.target for s in chain]) is None:
+                continue            # an external input would need two values at once
             if target not in initial:
                 initial.append(target)
             initial_chains.setdefault(target, []).append((mode, chain))
@@ -888,8 +894,8 @@ def _collapse(product: Product) -> Product:
                          "only to modes where time cannot pass")
         for target, chain in targets:
             steps = (edge,) + chain
-            if _external_values(_Context(product.system), edge.moves,
-                                [step.target for step in steps]) is None:
+            if _external_values(context, edge.moves,
+                                [edge.source] + [step.target for step in steps]) is None:
                 continue            # an external input would need two values at once
             via = tuple(step.target for step in steps[:-1])
             decision = Composer._combine([step.decision for step in steps])
@@ -911,13 +917,14 @@ def _collapse(product: Product) -> Product:
     return collapsed
 
 
-def _inputs_throughout(product: Product, entry: ProductEdge, chain) -> bool:
-    """Do the invariants on ``chain`` (the urgent edges after ``entry``, at its instant)
-    hold for every value of the external inputs that ``entry`` can be taken with (the
-    values its trigger, its conditions and its target's invariant allow)? An input
-    that the entry leaves free may have any value, or none."""
+def _inputs_throughout(product: Product, moves, entered: list[ModeTuple], chain) -> bool:
+    """Do the invariants on ``chain`` (urgent edges from the transient mode entered
+    last, at one instant) hold for every value of the external inputs that a run can
+    have on entering it: those that ``moves`` (the entry's, none at time 0) and the
+    invariants of ``entered`` (the entry's source and the transient mode; at time 0,
+    the initial mode) allow? An input they leave free may have any value, or none."""
     context = _Context(product.system)
-    domain = _external_values(context, entry.moves, [entry.target])
+    domain = _external_values(context, moves, entered)
     if domain is None:
         return False
     for step in chain:

@@ -126,35 +126,6 @@ property dl on S: deadlock_free except A in c;
     assert plain["dl"].verdict is Verdict.VIOLATED, plain["dl"].message
 
 
-def test_a_domain_atom_that_gives_no_row_only_enlarges_it(tmp_path):
-    """An unrelated component's ellipsoidal disturbance bound gives no LP row; the later
-    chain is still checked, on a larger domain, and deadlock freedom is proved."""
-    results = _check(tmp_path, LEADER + """\
-automaton A {
-  state s;
-  input event i : {k};
-  input event e : {go, stop};
-  mode w { flow { der(s) = 0; } }
-  mode a { flow { der(s) = 0; } }
-  mode b { flow { der(s) = 0; } inv { s <= 2; } }
-  mode c { flow { der(s) = 0; } }
-  initial w { s in box(0, 2); }
-  edge w -> a on go;
-  edge w -> c on stop;
-  edge a -> b on k;
-}
-automaton N {
-  state z (z1, z2);
-  input disturbance q (q1, q2) in ellipsoid([0; 0], eye(2));
-  mode n { flow { der(z) = -1 * z + q; } }
-  initial n { z in point([0; 0]); }
-}
-system S = D || A || N { connect D.o -> A.i; }
-property dl on S: deadlock_free except A in b or A in c;
-""")
-    assert results["dl"].verdict is Verdict.PROVED, results["dl"].message
-
-
 def test_a_deadlock_counterexample_does_not_stand_on_a_zero_time_cycle(tmp_path):
     """After go, A loops a -> b -> a at one instant for ever (Zeno): w is left, so it is
     no deadlock. The collapse drops the cycle, so (d, w) had no edge, and its replayed
@@ -211,3 +182,66 @@ property ag on S: ctl AG (A in w or A in c);
 """)
     for name in false:
         assert results[name].verdict is not Verdict.PROVED, (name, results[name].message)
+
+
+def test_an_initial_chain_keeps_one_external_value(tmp_path):
+    """A starts in the transient a (inv e == stop) and must go on to b (inv e == go) at
+    once: no value of e allows both, so the system has no run. EF A in b was proved by
+    a run at time 0, and deadlock freedom too (a third audit of 2026-12-17)."""
+    results = _check(tmp_path, LEADER + """\
+automaton A {
+  input event i : {k};
+  input event e : {go, stop};
+  mode a { inv { e == stop; } }
+  mode b { inv { e == go; } }
+  initial a { }
+  edge a -> b on k;
+}
+system S = D || A { connect D.o -> A.i; }
+property ef on S: ctl EF A in b;
+property dl on S: deadlock_free;
+""")
+    for name in ("ef", "dl"):
+        assert results[name].verdict is Verdict.UNKNOWN, (name, results[name].message)
+
+
+def test_the_source_invariant_holds_at_the_instant_of_the_jump(tmp_path):
+    """w's invariant needs e == go; its only edge is taken on stop, at an instant where
+    e holds stop: it is never taken, and A stays in w. EF A in c and deadlock freedom
+    were proved (a fourth audit of 2026-12-17)."""
+    results = _check(tmp_path, """\
+automaton A {
+  input event e : {go, stop};
+  mode w { inv { e == go; } }
+  mode c { }
+  initial w { }
+  edge w -> c on stop;
+}
+automaton B { mode m { } initial m { } }
+system S = A || B;
+property ef on S: ctl EF A in c;
+property dl on S: deadlock_free except A in c;
+""")
+    assert results["ef"].verdict is Verdict.VIOLATED, results["ef"].message
+    assert results["dl"].verdict is Verdict.VIOLATED, results["dl"].message
+
+
+def test_deadlock_freedom_reads_the_reachable_modes_only(tmp_path):
+    """The chain from a to b is dropped (a needs e == stop, b go, at one instant), so b
+    is a mode of the product that no run reaches; deadlock freedom stopped with an
+    internal error on it (a fourth audit of 2026-12-17). Every run starts in c."""
+    results = _check(tmp_path, LEADER + """\
+automaton A {
+  input event i : {k};
+  input event e : {go, stop};
+  mode a { inv { e == stop; } }
+  mode b { inv { e == go; } }
+  mode c { }
+  initial a { }
+  edge a -> b on k;
+  edge a -> c on k;
+}
+system S = D || A { connect D.o -> A.i; }
+property dl on S: deadlock_free except A in c;
+""")
+    assert results["dl"].verdict is Verdict.PROVED, results["dl"].message

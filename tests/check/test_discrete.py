@@ -560,3 +560,21 @@ property reach_a on S: ctl EF A in a;
     assert ef.verdict is Verdict.PROVED and ef.witness is not None, ef.message
     assert efa.verdict is Verdict.UNKNOWN, efa.message
     assert "on it the analysis found: violated" in efa.message
+
+
+def test_a_domain_atom_that_gives_no_row_only_enlarges_it(tmp_path):
+    """An unrelated component's ellipsoidal disturbance bound gives no LP row; the later
+    chain is still checked, on a larger domain, and deadlock freedom is proved (it was
+    unknown: an audit of 2026-12-17)."""
+    path = tmp_path / "ellipsoid.hhv"
+    path.write_text(LATER_LOCK.replace("BOUND", "2").replace("REENTRY", "").replace(
+        "system S = D || A {", """\
+automaton N {
+  state z (z1, z2);
+  input disturbance q (q1, q2) in ellipsoid([0; 0], eye(2));
+  mode n { flow { der(z) = -1 * z + q; } }
+  initial n { z in point([0; 0]); }
+}
+system S = D || A || N {"""))
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.PROVED, result.message

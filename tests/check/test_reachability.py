@@ -976,3 +976,54 @@ property al on S: always A in b implies A.x <= 0.1 with { horizon = 1; step = 0.
 """)
     for result in check_file(path):
         assert result.verdict is not Verdict.VIOLATED, (result.property, result.message)
+
+
+@pytest.mark.parametrize("prop", [
+    "always A in c implies A.x <= 1 with { horizon = 3; }",
+    "never A in c and A.x >= 1 with { horizon = 3; }",
+], ids=["always in c", "never in c"])
+def test_a_witness_breaks_only_its_own_rows_where_they_apply(tmp_path, prop):
+    """c needs x + y >= 1.1, which no run reaches: w's invariant x <= 1 ends the visit at
+    x = 1. The property's row (x <= 1, or the row x < 1 that keeps a state out of the
+    region) applies in c only, but it was waived in w too, so the witness flowed past
+    x = 1 in w into c: a false violation (a third audit of 2026-12-17)."""
+    path = tmp_path / "own_rows.hhv"
+    path.write_text(f"""\
+automaton A {{
+  state x;
+  state y;
+  mode w {{ flow {{ der(x) = 1; der(y) = 0; }} inv {{ x <= 1; }} }}
+  mode d {{ flow {{ der(x) = 0; der(y) = 0; }} }}
+  mode c {{ flow {{ der(x) = 0; der(y) = 0; }} }}
+  initial w {{ x in point(0); y in point(0); }}
+  edge w -> d when x >= 1;
+  edge w -> c when x + y >= 1.1;
+}}
+automaton C {{ state c; mode k {{ flow {{ der(c) = 1; }} }} initial k {{ c in point(0); }} }}
+system S = A || C;
+property p on S: {prop};
+""")
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.VIOLATED, result.message
+
+
+def test_a_never_region_of_several_rows_restates_no_invariant(tmp_path):
+    """x <= 1 ends every run at t = 0.5, with y = 0.5: no state has x >= 1 and y >= 1.
+    The row x < 1 that keeps a state out of the region is also the invariant, but a
+    state leaves the region by breaking either row, so x <= 1 is no requirement here:
+    the witness kept flowing past x = 1 and reported a violation at t = 1 (a fourth
+    audit of 2026-12-17). Now the sets keep the invariant, and it is proved."""
+    path = tmp_path / "two_rows.hhv"
+    path.write_text("""\
+automaton A {
+  state x;
+  state y;
+  mode c { flow { der(x) = 1; der(y) = 1; } inv { x <= 1; } }
+  initial c { x in point(0.5); y in point(0); }
+}
+automaton C { state k; mode m { flow { der(k) = 1; } } initial m { k in point(0); } }
+system S = A || C;
+property nv on S: never A in c and A.x >= 1 and A.y >= 1 with { horizon = 2; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.PROVED, result.message
