@@ -32,6 +32,7 @@ import networkx as nx
 from hhv.check.reachability import timed_run
 from hhv.check.verdict import Result, Verdict
 from hhv.compose.product import (
+    NO_RUN,
     ModeTuple,
     Product,
     ProductEdge,
@@ -358,10 +359,6 @@ def _no_run(model: Model, prop: Property, product: Product, start: float,
         return _result(model, prop, Verdict.UNKNOWN, start, NO_RUN, method=method)
     return None
 
-
-NO_RUN = ("no initial state satisfies the invariants (or each one leads only to an "
-          "instant where time cannot pass): the system has no run, and every property "
-          "would hold vacuously; check Init against the initial modes' invariants")
 
 
 def _abstraction_note(product: Product) -> str:

@@ -43,6 +43,7 @@ from hhv.check.verdict import Result, Verdict
 from hhv.check.witness import PathMode, Row, avoiding_run, find_region_witness, \
     find_witness, simulate_path
 from hhv.compose.product import (
+    NO_RUN,
     ProductEdge,
     _Context,
     analysed_product,
@@ -583,14 +584,22 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     return analysis
 
 
+def _invariant_rows(linear: "_Linearised", mode, atoms_of) -> tuple[list, list]:
+    """The rows of the product mode's invariant atoms (``atoms_of`` picks them from a
+    component mode's invariant), each read exactly, and whether each is strict;
+    _Unsupported when one cannot be read so (:meth:`_Linearised.halfspaces`)."""
+    rows, strict = [], []
+    for i, a in enumerate(linear.system.components):
+        rows += linear.halfspaces(atoms_of(a.modes[mode[i]].invariant),
+                                  lambda e, i=i, m=mode: linear.context.qualified(i, e, m),
+                                  strict)
+    return rows, strict
+
+
 def _exact_invariant(linear: "_Linearised", mode) -> tuple | None:
     """:attr:`_Mode.exact` of the product mode."""
-    rows, strict = [], []
     try:
-        for i, a in enumerate(linear.system.components):
-            rows += linear.halfspaces(a.modes[mode[i]].invariant.continuous,
-                                      lambda e, i=i, m=mode: linear.context.qualified(i, e, m),
-                                      strict)
+        rows, strict = _invariant_rows(linear, mode, lambda inv: inv.continuous)
     except _Unsupported:
         return None
     return (np.array([a for a, _b in rows]).reshape(-1, linear.n),
@@ -603,9 +612,7 @@ def _check_runs(product) -> None:
     every property would hold vacuously. (A run that ends where time cannot pass,
     Product.dead_ends, is the runner's to weigh: :func:`hhv.check.runner.covering`.)"""
     if not product.initial:
-        raise _Unsupported("no initial state satisfies the invariants (or each leads "
-                           "only to an instant where time cannot pass): the system has "
-                           "no run, and every property would hold vacuously")
+        raise _Unsupported(NO_RUN)
 
 
 def _atoms(predicate) -> list:
@@ -861,11 +868,7 @@ def _path_mode(linear: _Linearised, mode) -> PathMode:
     """The product mode's flow with every disturbance at its bound's centre, and all the
     rows of its invariant (each atom must be linear: a simulated run keeps them all)."""
     A, U, enclosure = linear.flow(mode)
-    rows, strict = [], []
-    for i, a in enumerate(linear.system.components):
-        rows += linear.halfspaces(a.modes[mode[i]].invariant.atoms,
-                                  lambda e, i=i, m=mode: linear.context.qualified(i, e, m),
-                                  strict)
+    rows, strict = _invariant_rows(linear, mode, lambda inv: inv.atoms)
     H, b = (np.array([h for h, _b in rows]).reshape(-1, linear.n),
             np.array([b for _h, b in rows], dtype=float))
     return PathMode(_mode_name(mode), A, U.c, enclosure, H, b, np.array(strict, dtype=bool))

@@ -938,6 +938,12 @@ def _inputs_throughout(product: Product, moves, entered: list[ModeTuple], chain)
     return True
 
 
+NO_RUN = ("no initial state satisfies the invariants (or each one leads only to an "
+          "instant where time cannot pass): the system has no run, and every property "
+          "would hold vacuously; check Init against the initial modes' invariants")
+"""Why every analysis of a collapsed product with no initial mode is unknown."""
+
+
 def _dead_ends(product: Product, graph: nx.MultiDiGraph, transient: list) -> list[str]:
     """The transient modes that a run can enter (at the start, or by an edge from a
     mode where time passes) and from which it can reach, through transient modes only,
