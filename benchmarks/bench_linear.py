@@ -90,7 +90,8 @@ def run(model, algorithm: str, horizon: float, step: float, direction) -> tuple[
         flowpipe = reach_support(model.A, X0, U, step, steps)
     else:
         flowpipe = reach_zonotope(model.A, X0, U, step, steps, keep_sets=False)
-    return -flowpipe.bound(-direction), flowpipe.bound(direction)
+    below, above = flowpipe.bounds(np.vstack([-direction, direction]))
+    return -below, above
 
 
 def peers_python() -> Path:

@@ -12,6 +12,7 @@ import tempfile
 import traceback
 from pathlib import Path
 
+import hhv._blas  # noqa: F401  (first: it sets the BLAS threads before numpy loads)
 from hhv import __version__
 from hhv.check import check_paths
 from hhv.check.verdict import EXIT_INTERNAL, EXIT_INVALID

@@ -118,28 +118,21 @@ class Discretisation:
             alpha = growth * (_sup_norm(X0) + _sup_norm(U) / a)
             if _sup_norm(U0) > 0:
                 beta = growth * _sup_norm(U0) / a
-        block = np.zeros((3 * n, 3 * n))
-        block[:n, :n] = np.abs(A) * delta
-        block[:n, n:2 * n] = np.eye(n) * delta
-        block[n:2 * n, 2 * n:] = np.eye(n) * delta
-        with np.errstate(over="ignore", invalid="ignore"):
-            phi2 = expm(block)[:n, 2 * n:]
-        integral = np.zeros((2 * n, 2 * n))
-        integral[:n, :n] = A * delta
-        integral[:n, n:] = np.eye(n) * delta
-        exponential = expm(integral)
-        Phi, phi1 = exponential[:n, :n], exponential[:n, n:]
-        varying = _apply(phi2, _largest(U0.linear_map(A)))
+        # |A (A x + u_c)| over X0: A times the vector field, so the box measures the
+        # motion, not the state
+        pushed = _largest(X0.linear_map(A).minkowski_sum(Point(centre)).linear_map(A))
+        varying, along = _phi2_times(np.abs(A), np.column_stack(
+            [_largest(U0.linear_map(A)), pushed]), delta).T
+        Phi, drift = _flow(A, centre, delta)
         # Off the chord between x and Phi x, the distance of x(t) is the series
         # sum_{i>=2} delta^i/i! (l^i - l) A^(i-1) (A x + u_c) (l = t/delta): it depends on
         # the vector field at x, not on x itself. Its t^2 term is off by at most
         # max(l - l^2) = 1/4 of delta^2/2: Phi2's first term counts a quarter there.
-        chord = phi2 - 0.375 * delta * delta * np.eye(n)
-        field_set = X0.linear_map(A).minkowski_sum(Point(centre))
-        first = np.minimum(alpha, _apply(chord, _largest(field_set.linear_map(A))) + varying)
+        chord = along - 0.375 * delta * delta * pushed
+        first = np.minimum(alpha, chord + varying)
         step = np.minimum(beta, varying)
         low, high = -first, first
-        if delta * spectral_radius(np.abs(A)) > STIFF:
+        if _radius_exceeds(np.abs(A), STIFF / delta):
             # stiff step: the sampled flow bounds the chord's distance, and the input's
             # effect int e^{As} u0 lies in [-W|U0|, W|U0|]; measured from the mean of u0
             # over the step (the reference of the boxes above) it is W|U0| + delta |U0| off
@@ -157,7 +150,7 @@ class Discretisation:
         inputs = None
         if Z0 is not None and delta * _norm(A) <= 0.5 * MAX_SUBSTEPS:
             inputs = _moments(A, Z0.G, delta)
-        return Discretisation(delta, Phi, phi1 @ centre, U0, first_centre, first, step,
+        return Discretisation(delta, Phi, drift, U0, first_centre, first, step,
                               inputs)
 
 
@@ -310,13 +303,57 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     return image.low + mid[:, n] - radius, image.high + mid[:, n] + radius, W
 
 
-def _apply(M: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """M v for v >= 0, where M may hold infinities: the columns with v_j = 0 are left out
-    (an overflowed series times nothing adds nothing)."""
-    used = v > 0
-    with np.errstate(invalid="ignore"):
-        result = M[:, used] @ v[used]
-    return np.where(np.isnan(result), np.inf, result)
+def _phi2_times(M: np.ndarray, V: np.ndarray, delta: float) -> np.ndarray:
+    """Phi2(M, delta) v = sum_{i>=2} delta^i M^(i-2) v / i! for each column v >= 0 of V:
+    the top right block of the exponential of [[delta M, delta V, 0], [0, 0, delta I],
+    [0, 0, 0]] (Van Loan, IEEE TAC 1978), with each column scaled to a largest entry
+    of 1. An entry that overflows is infinite; a zero column gives zeros."""
+    n = M.shape[0]
+    scale = V.max(axis=0, initial=0.0)
+    used = scale > 0
+    out = np.zeros(V.shape)
+    q = int(used.sum())
+    if q:
+        block = np.zeros((n + 2 * q, n + 2 * q))
+        block[:n, :n] = M * delta
+        block[:n, n:n + q] = V[:, used] / scale[used] * delta
+        block[n:n + q, n + q:] = np.eye(q) * delta
+        with np.errstate(over="ignore", invalid="ignore"):
+            top = expm(block)[:n, n + q:] * scale[used]
+        out[:, used] = np.where(np.isnan(top), np.inf, top)
+    return out
+
+
+def _flow(A: np.ndarray, u: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Phi1(A, delta) u): the exponential of [[delta A, delta u], [0, 0]], u scaled
+    to a largest entry of 1 (Van Loan)."""
+    n = A.shape[0]
+    scale = float(np.max(np.abs(u), initial=0.0)) or 1.0
+    block = np.zeros((n + 1, n + 1))
+    block[:n, :n], block[:n, n] = A * delta, u / scale * delta
+    exponential = expm(block)
+    return exponential[:n, :n], exponential[:n, n] * scale
+
+
+CW_ITERATIONS = 50
+"""Power iterations of :func:`_radius_exceeds` before it computes the eigenvalues."""
+
+
+def _radius_exceeds(M: np.ndarray, limit: float) -> bool:
+    """rho(M) > limit, for M >= 0 entrywise: decided by the Collatz-Wielandt bounds
+    min_i (M x)_i / x_i <= rho(M) <= max_i (M x)_i / x_i (any x > 0), with x from power
+    iterations; by :func:`spectral_radius` when they do not decide. (It only chooses
+    between sound bounds.)"""
+    x = np.ones(M.shape[0])
+    for _ in range(CW_ITERATIONS):
+        y = M @ x
+        ratio = y / x
+        if ratio.min(initial=math.inf) > limit:
+            return True
+        if ratio.max(initial=0.0) <= limit:
+            return False
+        x = y / y.max() + 1e-12           # stays positive where M has a zero row
+    return spectral_radius(M) > limit
 
 
 def _largest(region: ConvexSet) -> np.ndarray:
@@ -330,8 +367,10 @@ class Flowpipe:
     """Sets Omega_k containing x(t) for t in [k delta, (k+1) delta], k = 0..N-1.
 
     ``support(l)`` gives rho(l, Omega_k) for every k; ``bound(l, t0, t1)`` the
-    largest value of l'x(t) over [t0, t1] that the flowpipe allows.
-    ``discretisation`` is the one the sets were computed with.
+    largest value of l'x(t) over [t0, t1] that the flowpipe allows; ``supports`` and
+    ``bounds`` the same for the rows of a matrix, computed together (a range [low,
+    high] is the bounds of -l and l). ``discretisation`` is the one the sets were
+    computed with.
     """
 
     delta: float
@@ -347,44 +386,80 @@ class Flowpipe:
         return np.arange(self.steps) * self.delta
 
     def support(self, direction) -> np.ndarray:
-        d = np.asarray(direction, dtype=float).reshape(-1)
-        key = d.tobytes()
-        if key not in self.cache:
-            self.cache[key] = self._support(d)
-        return self.cache[key]
+        return self.supports(np.asarray(direction, dtype=float).reshape(1, -1))[0]
+
+    def supports(self, directions) -> np.ndarray:
+        """rho(d, Omega_k) for each row d and every k: (rows x steps); the rows not yet
+        cached are computed together."""
+        D = np.atleast_2d(np.asarray(directions, dtype=float))
+        keys = [d.tobytes() for d in D]
+        new = {key: d for key, d in zip(keys, D) if key not in self.cache}
+        if new:
+            for key, values in zip(new, self._support(np.array(list(new.values())))):
+                self.cache[key] = values
+        return np.array([self.cache[key] for key in keys])
 
     def bound(self, direction, t0: float = 0.0, t1: float | None = None) -> float:
         """sup of l'x(t) over t in [t0, t1], as the flowpipe encloses it."""
-        values = self.support(direction)
+        return float(self.bounds(np.atleast_2d(direction), t0, t1)[0])
+
+    def bounds(self, directions, t0: float = 0.0, t1: float | None = None) -> np.ndarray:
+        """:meth:`bound` of each row of ``directions``, computed together."""
+        values = self.supports(directions)
         t1 = self.steps * self.delta if t1 is None else t1
         first = max(0, int(math.floor(t0 / self.delta)))
         last = min(self.steps - 1, int(math.ceil(t1 / self.delta)) - 1)
         if last < first:
             raise ValueError("the window is outside the flowpipe's time range")
-        return float(np.max(values[first:last + 1]))
+        return np.max(values[:, first:last + 1], axis=1)
+
+
+POWER_BLOCK = 64
+"""Steps of :func:`_powers` taken as one matrix product."""
 
 
 def _powers(PhiT: np.ndarray, d: np.ndarray, count: int) -> np.ndarray:
-    """The rows (Phi')^k d for k = 0..count-1."""
-    ells = np.empty((count, d.size))
+    """(Phi')^k d for k = 0..count-1, along the first axis; d is one direction (n,) or
+    a row of directions for each (p, n), which cost about as much as one. The first
+    POWER_BLOCK are taken step by step, each further block of them at once from the
+    block before, times Phi^POWER_BLOCK (one matrix product instead of POWER_BLOCK
+    matrix-vector products: the same arithmetic, in fast blocks)."""
+    ells = np.empty((count,) + d.shape)
     ells[0] = d
-    for k in range(1, count):
-        ells[k] = PhiT @ ells[k - 1]
+    Phi = PhiT.T
+    first = min(count, POWER_BLOCK)
+    for k in range(1, first):
+        ells[k] = ells[k - 1] @ Phi
+    if count > first:
+        n = Phi.shape[0]
+        jump = np.linalg.matrix_power(Phi, POWER_BLOCK)
+        for k in range(first, count, POWER_BLOCK):
+            size = min(POWER_BLOCK, count - k)
+            np.matmul(ells[k - POWER_BLOCK:k - POWER_BLOCK + size].reshape(-1, n), jump,
+                      out=ells[k:k + size].reshape(-1, n))
     return ells
 
 
 def _supports(region: ConvexSet, directions: np.ndarray) -> np.ndarray:
-    """rho(l, region) for each row l of ``directions``: a few array operations for boxes
-    and zonotopes (in blocks of rows, to bound the memory), one call per row else."""
+    """rho(l, region) for each l along the last axis of ``directions`` (an array of
+    the shape of the others): a few array operations for boxes and zonotopes (in
+    blocks of rows, to bound the memory), one call per direction else."""
     if isinstance(region, Box):
         return directions @ region.center + np.abs(directions) @ region.radius
+    rows = directions.reshape(-1, directions.shape[-1])
     if isinstance(region, Zonotope):
-        out = np.empty(directions.shape[0])
-        for i in range(0, directions.shape[0], 2048):
-            block = directions[i:i + 2048]
+        out = np.empty(rows.shape[0])
+        for i in range(0, rows.shape[0], 2048):
+            block = rows[i:i + 2048]
             out[i:i + 2048] = block @ region.c + np.abs(block @ region.G).sum(axis=1)
-        return out
-    return np.array([region.support_function(row) for row in directions])
+    else:
+        out = np.array([region.support_function(row) for row in rows])
+    return out.reshape(directions.shape[:-1])
+
+
+def _before(picked: np.ndarray) -> np.ndarray:
+    """The sums of ``picked`` over the steps (first axis) before each step."""
+    return np.concatenate([np.zeros((1,) + picked.shape[1:]), np.cumsum(picked, axis=0)[:-1]])
 
 
 def _check(A, X0: ConvexSet, U: ConvexSet) -> np.ndarray:
@@ -400,8 +475,8 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
     disc = Discretisation.of(A, X0, U, delta)
     PhiT, U0 = disc.Phi.T, disc.U0
 
-    def support(d: np.ndarray) -> np.ndarray:
-        ells = _powers(PhiT, d, steps + 1)          # (Phi')^k d, k = 0..steps
+    def support(D: np.ndarray) -> np.ndarray:
+        ells = _powers(PhiT, D, steps + 1)          # (Phi')^k d, k = 0..steps, each d
         ell, moved = ells[:-1], ells[1:]
         drift = ell @ disc.drift
         hull_input = drift + delta * _supports(U0, ell)
@@ -409,7 +484,7 @@ def reach_support(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int) -> F
             + ell @ disc.first_centre + np.abs(ell) @ disc.first
         # the input term picked up between step k and k+1 is rho(Phi'^k d, V)
         picked = drift + disc.input_supports(ell)
-        return omega0 + np.concatenate([[0.0], np.cumsum(picked)[:-1]])
+        return (omega0 + _before(picked)).T
 
     return Flowpipe(delta, steps, support)
 
@@ -465,10 +540,9 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
            if keep_sets else None)
     PhiT = disc.Phi.T
 
-    def support(d: np.ndarray) -> np.ndarray:
-        ell = _powers(PhiT, d, steps)
-        picked = _supports(V, ell)
-        return _supports(omega0, ell) + np.concatenate([[0.0], np.cumsum(picked)[:-1]])
+    def support(D: np.ndarray) -> np.ndarray:
+        ell = _powers(PhiT, D, steps)
+        return (_supports(omega0, ell) + _before(_supports(V, ell))).T
 
     return Flowpipe(delta, steps, support, sets if keep_sets else None, end, disc)
 

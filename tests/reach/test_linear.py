@@ -54,6 +54,36 @@ def test_error_terms_vanish_without_dynamics():
     assert np.array_equal(disc.Phi, np.eye(2))
 
 
+def test_first_box_contains_every_trajectory_of_the_first_step():
+    """For constant inputs u = u_c + u0 (u0 at the corners of U0) and x0 at the corners of
+    X0, x(t) - ((1 - l) x0 + l (Phi x0 + drift + delta u0)), l = t/delta, lies in the
+    first box of the Discretisation, on steps below STIFF (where the Phi2(|A|) box
+    decides, without the sampled flow); exact exponentials on a fine grid."""
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        n = int(rng.integers(1, 4))
+        A = rng.normal(size=(n, n)) * 3.0
+        delta = 0.4 / max(1.0, float(np.max(np.abs(np.linalg.eigvals(np.abs(A))))))
+        c0, r0 = rng.normal(size=n), rng.uniform(0.0, 1.0, n)
+        cu, ru = rng.normal(size=n), rng.uniform(0.0, 1.0, n)
+        X0, U = Box(c0 - r0, c0 + r0), Box(cu - ru, cu + ru)
+        disc = Discretisation.of(A, X0, U, delta)
+        low, high = disc.first_centre - disc.first, disc.first_centre + disc.first
+        worst = 0.0
+        for corner in range(2 ** n):
+            signs = np.array([1.0 if corner >> i & 1 else -1.0 for i in range(n)])
+            x0, u = c0 + signs * r0, cu + signs[::-1] * ru
+            block = np.zeros((n + 1, n + 1))
+            block[:n, :n], block[:n, n] = A, u
+            chord_end = disc.Phi @ x0 + disc.drift + delta * (u - cu)
+            for t in np.linspace(0, delta, 101):
+                x = (expm(block * t) @ np.append(x0, 1.0))[:n]
+                distance = x - (x0 + t / delta * (chord_end - x0))
+                assert np.all(distance >= low - 1e-12) and np.all(distance <= high + 1e-12)
+                worst = max(worst, float(np.max(np.abs(distance) / np.maximum(disc.first, 1e-300))))
+        assert worst > 0.05              # the box is not loose by orders of magnitude
+
+
 def test_zonotope_sets_enclose_the_bounds():
     A = np.array([[-1.0, 3.0], [-3.0, -1.0]])
     flowpipe = reach_zonotope(A, Box([0.5, -0.1], [0.7, 0.1]), Box([-0.1, -0.1], [0.1, 0.1]),
