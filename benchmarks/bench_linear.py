@@ -41,6 +41,7 @@ import time
 import tracemalloc
 from pathlib import Path
 
+import hhv._blas  # noqa: F401  (before numpy: one BLAS thread, as the hhv command)
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

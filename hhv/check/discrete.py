@@ -304,14 +304,14 @@ def _replay(system: System, product: Product, kripke: _Kripke,
 
 def _enabled_at_start(system: System, product: Product, mode: ModeTuple,
                       edges: list[ProductEdge]) -> bool:
-    """For an initial mode that nothing enters and where every state is constant: is one
-    of ``edges`` enabled from every initial state? (Its states are then exactly Init's.)"""
+    """For an initial mode that nothing enters and where every state is constant: does
+    each initial state enable one of ``edges``? (Its states are then exactly Init's.)"""
     if mode not in product.initial or any(e.target == mode for e in product.edges):
         return False                  # entered later too (a self-loop counts)
     entries = product.initial_chains[mode]
     if any(chain for _raw, chain in entries) or not is_frozen(system, mode):
         return False                  # entered through resets: its states are not Init's
-    return all(any(enabled_throughout_init(system, raw, [e]) for e in edges)
+    return all(enabled_throughout_init(system, raw, [[e] for e in edges])
                for raw, _chain in entries)
 
 

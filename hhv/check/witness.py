@@ -631,8 +631,15 @@ def _guard_holds(edge, x: np.ndarray) -> bool:
 
 def _below(guard):
     """An event where every row of the guard holds (its largest excess falls to 0)."""
-    def event(_t, y):
-        return max((h @ y - b for h, b in guard), default=-1.0)
+    if not guard:
+        def event(_t, _y):
+            return -1.0
+    else:
+        H = np.array([h for h, _b in guard], dtype=float)
+        b = np.array([b for _h, b in guard], dtype=float)
+
+        def event(_t, y):
+            return float(np.max(H @ y - b))
     event.terminal, event.direction = True, -1
     return event
 

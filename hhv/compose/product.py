@@ -848,24 +848,26 @@ def _collapse(product: Product) -> Product:
     reach = {t: chains(t) for t in transient}
     dead_ends = _dead_ends(product, graph, transient)
     for mode in product.initial:    # at time 0, Init is known: every state must get out
-        if product.modes[mode] is not None and reach[mode] and not any(
-                _inputs_throughout(product, (), [mode], chain)
-                and enabled_throughout_init(product.system, mode, chain)
-                for _target, chain in reach[mode]):
-            dead_ends.append(f"a possible time-lock at time 0 in {_label(mode)} (no chain of "
-                             "urgent edges out of it is enabled from every initial state)")
+        if product.modes[mode] is not None and reach[mode] and not enabled_throughout_init(
+                product.system, mode, [list(chain) for _target, chain in reach[mode]
+                                       if _inputs_throughout(product, (), [mode], chain)]):
+            dead_ends.append(f"a possible time-lock at time 0 in {_label(mode)} (the check "
+                             "cannot show that each initial state enables a chain of urgent "
+                             "edges out of it)")
     for edge in product.edges:      # later: from the states a run can have there
         only_at_start = edge.source in product.initial and graph.in_degree(edge.source) == 0
         if (product.modes[edge.source] is None and product.modes[edge.target] is not None
-                and reach[edge.target] and not any(
-                    _inputs_throughout(product, edge.moves, [edge.source, edge.target],
-                                       chain)
-                    and enabled_after(product.system, edge, chain, only_at_start)
-                    for _target, chain in reach[edge.target])):
+                and reach[edge.target] and not enabled_after(
+                    product.system, edge,
+                    [chain for _target, chain in reach[edge.target]
+                     if _inputs_throughout(product, edge.moves, [edge.source, edge.target],
+                                           chain)],
+                    only_at_start)):
             dead_ends.append(f"a possible time-lock in {_label(edge.target)} after "
-                             f"{_label(edge.source)} -> {_label(edge.target)} (no chain of "
-                             "urgent edges out of it is enabled from every state and "
-                             "input value the edge can bring there; the states of "
+                             f"{_label(edge.source)} -> {_label(edge.target)} (the check "
+                             "cannot show that each state and input value the edge can "
+                             "bring there enables a chain of urgent edges out of it; the "
+                             "states of "
                              f"{_label(edge.source)} are "
                              f"bounded by {'Init and ' if only_at_start else ''}its "
                              "invariant only: one that implies the chain's guards and "
@@ -1149,41 +1151,80 @@ def _zero_time_run(system: System, initial: ModeTuple, conditions: tuple,
 
 
 def enabled_throughout_init(system: System, initial: ModeTuple,
-                            edges: Iterable[ProductEdge]) -> bool:
-    """Can ``edges`` be taken one after the other at once from *every* initial state?
+                            alternatives: list[list[ProductEdge]]) -> bool:
+    """Can one of ``alternatives`` (each a list of edges taken one after the other)
+    be taken at once from each initial state?
 
-    True when every guard and every invariant on the way holds on the whole of
-    the domain of :func:`_path_rows` (Init within the initial invariant, any
-    disturbance in its bound), as :func:`_implied` decides. Init is a union
-    (:func:`initial_conditions`): every part must pass.
+    True when each state of the domain of :func:`_path_rows` (Init within the initial
+    invariant, any disturbance in its bound) satisfies every guard and every
+    invariant on the way of some alternative, as :func:`_covered` decides. Init is a
+    union (:func:`initial_conditions`): every part must pass.
     """
-    edges = list(edges)
-    return all(_implied(*_path_rows(system, initial, conditions, edges))
-               for conditions in initial_conditions(system, initial))
+    for conditions in initial_conditions(system, initial):
+        rows = [_path_rows(system, initial, conditions, edges) for edges in alternatives]
+        if not rows or not _covered(rows[0][0], [path for _domain, path in rows]):
+            return False
+    return True
 
 
-def enabled_after(system: System, entry: ProductEdge, chain: Iterable[ProductEdge],
-                  only_at_start: bool) -> bool:
-    """Can ``chain`` be taken at once from *every* state that ``entry`` can bring?
+def enabled_after(system: System, entry: ProductEdge,
+                  chains: list[Iterable[ProductEdge]], only_at_start: bool) -> bool:
+    """Is one of ``chains`` enabled at once from each state that ``entry`` can bring?
 
-    ``entry`` leaves a mode where time passes for a transient mode, where ``chain``
+    ``entry`` leaves a mode where time passes for a transient mode, where each chain
     starts. The domain is every state of the source's invariant (any disturbance in
     its bound) that satisfies ``entry``'s guard and whose image satisfies the
-    transient mode's invariant; True when every later guard and invariant holds on
-    all of it (:func:`_implied`). The domain contains every state a run can be in
-    there, so True is sound; False may be pessimistic. When the source is entered
-    only at the start, from Init (``only_at_start``), a state whose flow is zero in
-    it still has its initial value, so Init's constraints on those states are added
-    (for each part of Init).
+    transient mode's invariant; True when every state of it lies in the region of
+    some chain, where all its later guards and invariants hold (:func:`_covered`).
+    The domain contains every state a run can be in there, so True is sound; False
+    may be pessimistic. When the source is entered only at the start, from Init
+    (``only_at_start``), a state whose flow is zero in it still has its initial
+    value, so Init's constraints on those states are added (for each part of Init).
     """
-    steps = [entry, *chain]
+    paths = [[entry, *chain] for chain in chains]
     if not only_at_start:
-        return _implied(*_path_rows(system, entry.source, None, steps, entry=1))
+        rows = [_path_rows(system, entry.source, None, steps, entry=1) for steps in paths]
+        return bool(rows) and _covered(rows[0][0], [path for _domain, path in rows])
     held = {name for name, flow in composed_flows(system, entry.source).items()
             if _is_zero(flow)}
-    return all(_implied(*_path_rows(system, entry.source, conditions, steps, entry=1,
-                                    held=held))
-               for conditions in initial_conditions(system, entry.source))
+    for conditions in initial_conditions(system, entry.source):
+        rows = [_path_rows(system, entry.source, conditions, steps, entry=1, held=held)
+                for steps in paths]
+        if not rows or not _covered(rows[0][0], [path for _domain, path in rows]):
+            return False
+    return True
+
+
+COVER_CHOICES = 256
+"""The most choices of one row per chain that :func:`_covered` checks (an LP each)."""
+
+
+def _covered(domain: _Rows, paths: list[_Rows]) -> bool:
+    """Does each state of ``domain`` satisfy every row of some path? (The paths share
+    the domain's variables.) First each path alone (:func:`_implied`). Else, with R_i
+    the rows of path i that some state of the domain breaks, a state outside every
+    path's region breaks one row of each: the domain is covered when, for every choice
+    of one row from each R_i, no state of it breaks all the chosen rows (an LP each;
+    more than COVER_CHOICES choices give False). A path with an undecided atom or an
+    equality counts as enabled nowhere."""
+    usable = [path for path in paths if not path.undecided and not path.equalities]
+    if any(_implied(domain, path) for path in usable):
+        return True
+    if len(usable) < 2:
+        return False
+    base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
+    broken = [[row for row in path.rows if not _implied(domain, _Rows(
+        domain.variables, [row]))] for path in usable]
+    if np.prod([len(rows) for rows in broken], dtype=float) > COVER_CHOICES:
+        return False
+    for choice in itertools.product(*broken):
+        outside = LinearSystem(np.vstack([base.A] + [-a[None, :] for a, _b, _s in choice]),
+                               np.append(base.b, [-b for _a, b, _s in choice]),
+                               np.append(base.strict, [not s for _a, _b, s in choice]),
+                               base.E, base.f)
+        if outside.decide().status is not Emptiness.EMPTY:
+            return False
+    return True
 
 
 def _implied(domain: _Rows, path: _Rows) -> bool:

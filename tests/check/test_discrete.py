@@ -562,6 +562,101 @@ property reach_a on S: ctl EF A in a;
     assert "on it the analysis found: violated" in efa.message
 
 
+TWO_CHAINS = LEADER + """\
+automaton A {
+  state s;
+  input event i : {k};
+  input event e : {go, stop};
+  mode w { flow { der(s) = 0; } }
+  mode a { flow { der(s) = 0; } }
+  mode b { flow { der(s) = 0; } inv { s LOW_OP 1; } }
+  mode b2 { flow { der(s) = 0; } inv { s HIGH_OP HIGH; } }
+  mode c { flow { der(s) = 0; } }
+  initial w { s in box(0, 2); }
+  edge w -> a on go;
+  edge w -> c on stop;
+  edge a -> b on k;
+  edge a -> b2 on k;
+  REENTRY
+}
+system S = D || A { connect D.o -> A.i; }
+property dl on S: deadlock_free except A in b or A in b2 or A in c;
+"""
+
+
+@pytest.mark.parametrize("low_op, high_op, high, reentry, covered", [
+    ("<=", ">=", "1", "", True),        # s <= 1 or s >= 1: every s of Init
+    ("<=", ">", "1", "", True),         # s <= 1 or s > 1
+    ("<", ">", "1", "", False),         # s = 1 enables neither
+    ("<=", ">=", "1.5", "", False),     # s in (1, 1.5) enables neither
+    ("<=", ">=", "1", "edge c -> w on go;", True),   # on w's invariant (none): all s
+    ("<=", ">=", "1.5", "edge c -> w on go;", False),
+])
+def test_two_chains_that_each_cover_part_of_the_states_count_together(
+        tmp_path, low_op, high_op, high, reentry, covered):
+    """From a, the chain into b needs s below 1 and the one into b2 s above HIGH; when
+    every state that go brings (s in Init, or any s once w is entered again) enables
+    one of them, no run is time-locked in a and deadlock freedom is proved. It was
+    unknown: the check asked for one chain enabled at every state. Where a state
+    enables neither (s = 1 with both rows strict, or s between 1 and 1.5), it stays
+    unknown."""
+    path = tmp_path / "two_chains.hhv"
+    path.write_text(TWO_CHAINS.replace("LOW_OP", low_op).replace("HIGH_OP", high_op)
+                    .replace("HIGH;", high + ";").replace("REENTRY", reentry))
+    (result,) = check_file(path)
+    if covered:
+        assert result.verdict is Verdict.PROVED, result.message
+    else:
+        assert result.verdict is Verdict.UNKNOWN, result.message
+        assert "possible time-lock in (d, a) after (d, w) -> (d, a)" in result.message
+
+
+@pytest.mark.parametrize("high, covered", [("1", True), ("1.5", False)])
+def test_two_chains_at_time_0_count_together(tmp_path, high, covered):
+    """The initial mode a is transient (D sends k at once); from s <= 1 the run goes on
+    into b, from s >= HIGH into b2. With HIGH = 1 each initial state has its chain and
+    deadlock freedom is proved (it was unknown: one chain had to hold on all of
+    Init); with 1.5 the states in (1, 1.5) are time-locked at time 0."""
+    spec = TWO_CHAINS.replace("initial w {", "initial a {").replace(
+        "LOW_OP", "<=").replace("HIGH_OP", ">=").replace("HIGH;", high + ";").replace(
+        "REENTRY", "")
+    path = tmp_path / f"two_chains_at_0_{high}.hhv"
+    path.write_text(spec)
+    (result,) = check_file(path)
+    if covered:
+        assert result.verdict is Verdict.PROVED, result.message
+    else:
+        assert result.verdict is Verdict.UNKNOWN, result.message
+        assert "possible time-lock at time 0 in (d, a)" in result.message
+
+
+def test_two_edges_that_each_cover_part_of_init_count_together(tmp_path):
+    """A start mode where nothing moves and nothing enters: its states are Init's, and
+    deadlock freedom needs an enabled edge at each of them. s <= 1 enables one edge,
+    s >= 1 the other; together they cover Init [0, 2] (the check took one edge at a
+    time, and could not prove it). With s >= 1.5, s in (1, 1.5) has none: the run
+    there is a deadlock."""
+    spec = LEADER + """\
+automaton A {
+  state s;
+  mode w { flow { der(s) = 0; } }
+  mode b { flow { der(s) = 0; } }
+  mode c { flow { der(s) = 0; } }
+  initial w { s in box(0, 2); }
+  edge w -> b when s <= 1;
+  edge w -> c when s >= HIGH;
+}
+system S = D || A;
+property dl on S: deadlock_free except A in b or A in c;
+"""
+    for high, verdicts in (("1", {Verdict.PROVED}),
+                           ("1.5", {Verdict.VIOLATED, Verdict.UNKNOWN})):
+        path = tmp_path / f"two_edges_{high}.hhv"
+        path.write_text(spec.replace("HIGH", high))
+        (result,) = check_file(path)
+        assert result.verdict in verdicts, (high, result.message)
+
+
 def test_a_domain_atom_that_gives_no_row_only_enlarges_it(tmp_path):
     """An unrelated component's ellipsoidal disturbance bound gives no LP row; the later
     chain is still checked, on a larger domain, and deadlock freedom is proved (it was
