@@ -58,7 +58,8 @@ from hhv.model.property import And, ModePredicate, Not, Or, Property, PropertyKi
 from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable, Unbounded
 from hhv.reach.hybrid import LinearEdge, LinearMode, _cuts, _rows, reach_hybrid, supports
-from hhv.sets import Box, Point, Zonotope, to_zonotope
+from hhv.reach.linear import DiscretisationError
+from hhv.sets import Box, NotFinite, Point, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
 LIVENESS = "simulated run (bounded liveness)"
@@ -390,10 +391,15 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
         if round_:
             try:
                 linear = [m.linear(assumed.get(m.name)) for m in modes]
+                with np.errstate(over="ignore", invalid="ignore"):   # NotFinite tells
+                    flowpipe = reach_hybrid(linear, edges, initial, horizon, step,
+                                            max_jumps=MAX_JUMPS, stop=too_wide)
             except Unbounded as reason:
                 return None, round_ + 1, f"the remainder is unbounded: {reason}"
-            flowpipe = reach_hybrid(linear, edges, initial, horizon, step,
-                                    max_jumps=MAX_JUMPS, stop=too_wide)
+            except DiscretisationError as reason:
+                return None, round_ + 1, f"the flowpipe: {reason}"
+            except NotFinite:
+                return None, round_ + 1, "the reachable sets overflow floating point"
         else:
             flowpipe = probe
         found = _all_ranges(flowpipe, modes)
@@ -577,7 +583,16 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
         linears = [m.linear(None) for m in modes]
     except Unbounded as reason:
         raise _Unsupported(f"the flow at zero arguments: {reason}") from None
-    probe = reach_hybrid(linears, edges, initial, horizon, step, max_jumps=MAX_JUMPS)
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):    # NotFinite tells
+            probe = reach_hybrid(linears, edges, initial, horizon, step,
+                                 max_jumps=MAX_JUMPS)
+    except DiscretisationError as reason:
+        raise _Unsupported(f"the flowpipe at a step of {step:g} s: {reason}") from None
+    except NotFinite:
+        raise _Unsupported(f"the reachable sets overflow floating point within the horizon "
+                           f"of {horizon:g} s (the flow grows without bound there): a "
+                           "shorter horizon") from None
     analysis = _Analysis(modes, edges, initial, horizon, step, probe, starts)
     _CACHE.clear()                    # keep one run: the sets can be large
     _CACHE[key] = (model, analysis)

@@ -59,6 +59,11 @@ def _sup_norm(region: ConvexSet) -> float:
     return float(np.max(np.maximum(np.abs(hull.low), np.abs(hull.high)), initial=0.0))
 
 
+class DiscretisationError(ValueError):
+    """The error terms of a step could not be bounded (overflow, or an inconsistency):
+    the flowpipe cannot be computed at this step."""
+
+
 @dataclass(frozen=True)
 class Discretisation:
     """Phi = e^{delta A}, the exact effect of U's centre over a step, and the radii of the
@@ -142,10 +147,18 @@ class Discretisation:
             step = np.minimum(step, measured)
             low = np.maximum(low, sampled_low - varying)
             high = np.minimum(high, sampled_high + varying)
+            # both boxes contain the distance, so they meet, up to rounding
+            if np.any(low > high + 1e-9 * (1.0 + np.abs(low) + np.abs(high))):
+                raise DiscretisationError(
+                    f"the two bounds of the first set's error disagree at delta = {delta}"
+                    " (an internal inconsistency): take a smaller step")
         first_centre, first = (low + high) / 2, np.maximum(high - low, 0.0) / 2
         if not (np.all(np.isfinite(first)) and np.all(np.isfinite(step))):
-            raise ValueError(f"the discretisation error is not finite at delta = {delta}: "
-                             "take a smaller step")
+            raise DiscretisationError(f"the discretisation error is not finite at delta = "
+                                      f"{delta}: take a smaller step")
+        if np.any(step < 0):
+            raise DiscretisationError(f"a negative error radius at delta = {delta} (an "
+                                      "internal inconsistency): take a smaller step")
         Z0 = to_zonotope(U0)
         inputs = None
         if Z0 is not None and delta * _norm(A) <= 0.5 * MAX_SUBSTEPS:
@@ -263,8 +276,7 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     E = expm(At * h)
     block = np.zeros((2 * (n + 1), 2 * (n + 1)))
     block[:n + 1, :n + 1], block[:n + 1, n + 1:] = magnitude * h, np.eye(n + 1) * h
-    with np.errstate(over="ignore", invalid="ignore"):
-        grown = expm(block)
+    grown = exp_nonnegative(block)
     growth = grown[:n, :n]                                   # e^{|A| h}
     within = grown[:n + 1, n + 1:][:, :n]      # int_0^h e^{|A~| r} dr, on the field's rows
     jump = expm(At * delta)[:n] - np.eye(n + 1)[:n]          # Phi~ - I
@@ -303,11 +315,66 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     return image.low + mid[:, n] - radius, image.high + mid[:, n] + radius, W
 
 
+NONNEGATIVE_TAIL = 1e-30
+"""Bound of the Taylor tail that :func:`exp_nonnegative` adds to each entry it can reach."""
+NONNEGATIVE_ROUNDING = 1e-10
+"""Relative allowance of :func:`exp_nonnegative` for its rounding (about 1e-12 for a few
+hundred states)."""
+
+
+def exp_nonnegative(N: np.ndarray) -> np.ndarray:
+    """An upper bound of e^N, entry by entry, for N >= 0 entrywise, each entry accurate
+    relative to itself.
+
+    scipy's expm is accurate relative to the norm of e^N. On a stiff step e^N has
+    entries of very different sizes (e^(delta rho) for a fast state, small ones for a
+    slow state that does not see it), and its rounding swamps the small ones, even
+    making them negative: an audit of 2026-12-17 found -3.76 for a true 0.125, and a
+    negative error radius then gave false proofs. Here every term of the series is
+    nonnegative, so no cancellation occurs: with X = N / 2^s (||X||_inf <= 1/4), the
+    Taylor sum of e^X up to the term K where the tail, at most 2 ||X||^(K+1)/(K+1)! in
+    every entry (each entry of a nonnegative matrix is below its infinity norm), is
+    below NONNEGATIVE_TAIL, plus that bound in each entry the series can reach (the
+    reachability pattern of N: elsewhere every power of X is zero), squared s times.
+    Each operation on nonnegative numbers is exact to a relative eps per term summed
+    (Higham, Accuracy and Stability of Numerical Algorithms, 2002, 3.5), so the result
+    is within about (K + s)(n + 1) eps of the truth, relative to each entry, and
+    NONNEGATIVE_ROUNDING covers it. Entries that overflow are infinite."""
+    n = N.shape[0]
+    norm = float(N.sum(axis=1).max(initial=0.0))
+    if not np.isfinite(norm):
+        return np.full(N.shape, np.inf)
+    s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    X = N / 2.0 ** s                                  # exact: a power of two
+    a = norm / 2.0 ** s
+    total, term, k, tail = np.eye(n), np.eye(n), 0, 2.0 * a
+    while tail > NONNEGATIVE_TAIL:                    # tail: 2 a^(k+1)/(k+1)!
+        k += 1
+        term = term @ X / k
+        total += term
+        tail *= a / (k + 1)
+    if a > 0:
+        reach = (N > 0) | np.eye(n, dtype=bool)
+        while True:                                    # the transitive closure
+            wider = (reach.astype(float) @ reach.astype(float)) > 0
+            if np.array_equal(wider, reach):
+                break
+            reach = wider
+        total += tail * reach
+    with np.errstate(over="ignore", invalid="ignore"):
+        for _ in range(s):
+            total = total @ total
+    total = np.where(np.isnan(total), np.inf, total)
+    return total * (1.0 + NONNEGATIVE_ROUNDING)
+
+
 def _phi2_times(M: np.ndarray, V: np.ndarray, delta: float) -> np.ndarray:
-    """Phi2(M, delta) v = sum_{i>=2} delta^i M^(i-2) v / i! for each column v >= 0 of V:
-    the top right block of the exponential of [[delta M, delta V, 0], [0, 0, delta I],
-    [0, 0, 0]] (Van Loan, IEEE TAC 1978), with each column scaled to a largest entry
-    of 1. An entry that overflows is infinite; a zero column gives zeros."""
+    """An upper bound of Phi2(M, delta) v = sum_{i>=2} delta^i M^(i-2) v / i!, entry by
+    entry, for each column v >= 0 of V and M >= 0: the top right block of the
+    exponential of [[delta M, delta V, 0], [0, 0, delta I], [0, 0, 0]] (Van Loan, IEEE
+    TAC 1978), with each column scaled to a largest entry of 1 (:func:`exp_nonnegative`:
+    the block is nonnegative). An entry that overflows is infinite; a zero column gives
+    zeros."""
     n = M.shape[0]
     scale = V.max(axis=0, initial=0.0)
     used = scale > 0
@@ -319,8 +386,7 @@ def _phi2_times(M: np.ndarray, V: np.ndarray, delta: float) -> np.ndarray:
         block[:n, n:n + q] = V[:, used] / scale[used] * delta
         block[n:n + q, n + q:] = np.eye(q) * delta
         with np.errstate(over="ignore", invalid="ignore"):
-            top = expm(block)[:n, n + q:] * scale[used]
-        out[:, used] = np.where(np.isnan(top), np.inf, top)
+            out[:, used] = exp_nonnegative(block)[:n, n + q:] * scale[used]
     return out
 
 
@@ -404,14 +470,18 @@ class Flowpipe:
         return float(self.bounds(np.atleast_2d(direction), t0, t1)[0])
 
     def bounds(self, directions, t0: float = 0.0, t1: float | None = None) -> np.ndarray:
-        """:meth:`bound` of each row of ``directions``, computed together."""
-        values = self.supports(directions)
-        t1 = self.steps * self.delta if t1 is None else t1
-        first = max(0, int(math.floor(t0 / self.delta)))
-        last = min(self.steps - 1, int(math.ceil(t1 / self.delta)) - 1)
-        if last < first:
-            raise ValueError("the window is outside the flowpipe's time range")
-        return np.max(values[:, first:last + 1], axis=1)
+        """:meth:`bound` of each row of ``directions``, computed together. Every set whose
+        interval [k delta, (k + 1) delta] meets [t0, t1] counts (both at a shared end, so
+        that an instant on a step's boundary is covered whatever the rounding of its
+        division by delta); a window that reaches past the flowpipe is an error."""
+        horizon = self.steps * self.delta
+        t1 = horizon if t1 is None else t1
+        if t0 < 0 or t1 < t0 or t1 > horizon * (1 + 1e-12):
+            raise ValueError(f"the window [{t0:g}, {t1:g}] is not within the flowpipe's "
+                             f"time range [0, {horizon:g}]")
+        first = max(0, math.ceil(t0 / self.delta - 1e-9) - 1)
+        last = min(self.steps - 1, math.floor(t1 / self.delta + 1e-9))
+        return np.max(self.supports(directions)[:, first:last + 1], axis=1)
 
 
 POWER_BLOCK = 64

@@ -13,6 +13,7 @@ from hhv.sets.basic import (
     ConvexSet,
     Ellipsoid,
     HalfSpace,
+    NotFinite,
     Point,
     Polyhedron,
     Zonotope,
@@ -20,5 +21,5 @@ from hhv.sets.basic import (
     to_zonotope,
 )
 
-__all__ = ["Box", "ConvexSet", "Ellipsoid", "HalfSpace", "Point", "Polyhedron", "Zonotope",
+__all__ = ["Box", "ConvexSet", "Ellipsoid", "HalfSpace", "NotFinite", "Point", "Polyhedron", "Zonotope",
            "intersect_each", "to_zonotope"]

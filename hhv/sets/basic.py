@@ -9,10 +9,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class NotFinite(ValueError):
+    """A set with an infinite or NaN entry: a computation that overflowed, not a set."""
+
+
 def _vector(values, name: str) -> np.ndarray:
     array = np.array(values, dtype=float, copy=True).reshape(-1)
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} has a non-finite entry")
+        raise NotFinite(f"{name} has a non-finite entry")
     array.setflags(write=False)
     return array
 
@@ -91,7 +95,7 @@ class Zonotope(ConvexSet):
         if G.ndim != 2 or G.shape[0] != c.shape[0]:
             raise ValueError(f"generator matrix has shape {G.shape}, expected ({c.shape[0]}, m)")
         if not np.all(np.isfinite(G)):
-            raise ValueError("generator matrix has a non-finite entry")
+            raise NotFinite("generator matrix has a non-finite entry")
         G.setflags(write=False)
         object.__setattr__(self, "c", c)
         object.__setattr__(self, "G", G)
@@ -326,7 +330,7 @@ class Ellipsoid(ConvexSet):
         if Q.shape != (c.shape[0], c.shape[0]):
             raise ValueError(f"shape matrix is {Q.shape}, expected {(c.shape[0],) * 2}")
         if not np.all(np.isfinite(Q)):
-            raise ValueError("shape matrix has a non-finite entry")
+            raise NotFinite("shape matrix has a non-finite entry")
         scale = max(1.0, float(np.abs(Q).max(initial=0.0)))
         if not np.allclose(Q, Q.T, atol=1e-12 * scale):
             raise ValueError("shape matrix is not symmetric")
@@ -396,7 +400,7 @@ class Polyhedron(ConvexSet):
         if A.shape[0] != b.shape[0]:
             raise ValueError(f"{A.shape[0]} rows against {b.shape[0]} bounds")
         if not np.all(np.isfinite(A)):
-            raise ValueError("constraint matrix has a non-finite entry")
+            raise NotFinite("constraint matrix has a non-finite entry")
         A.setflags(write=False)
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "b", b)

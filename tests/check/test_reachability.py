@@ -331,6 +331,83 @@ def test_the_timed_witness_of_tasks_reachable_replays(repo_root):
     assert y[x + 2] - y[ref + 2] == pytest.approx(-0.5 / 0.3, abs=0.01)
 
 
+STIFF_JOIN = """\
+automaton P {
+  state x1; state x2; state c;
+  input disturbance w in box(-1, 1);
+  mode pre  { flow { der(x1) = 0; der(x2) = 0; der(c) = 1 + 0.1 * w; } inv { c <= 1.2; } }
+  mode fast { flow { der(x1) = 100 * (x2 - x1); der(x2) = w; der(c) = 0; } }
+  initial pre { x1 in point(0); x2 in point(0); c in point(0); }
+  edge pre -> fast when c >= 1;
+}
+automaton C {
+  state t;
+  mode run { flow { der(t) = 1; } }
+  initial run { t in point(0); }
+}
+system S = P || C;
+property lag on S: always P.x1 < 3.5 with { horizon = 5 [s]; step = 0.5 [s]; };
+"""
+
+STIFF_FIRST_STEP = """\
+automaton P {
+  state x1; state x2; state x3;
+  input disturbance w in box(-0.6587912117603105, 0.6587912117603105);
+  mode m { flow {
+    der(x1) = -205.36345603148612 * x1 + 70.29644061030258 * x2 - 1.2430120751853027 * x3;
+    der(x2) = 0.3073995034833794 * x2 + 0.3868736723467258 * x3;
+    der(x3) = -0.3047208486793183 * x2 + 1.0710642596098483 * x3 + w;
+  } }
+  initial m { x1 in point(0.9004168362092431); x2 in point(-1.4527206729233824);
+              x3 in point(-0.22787746321629024); }
+}
+automaton Q {
+  mode idle { }
+  initial idle { }
+}
+system S = P || Q;
+property lagging on S: always -0.14998849998307578 * P.x1 + 1.331287938322101 * P.x2
+    + 1.3380148839530246 * P.x3 < 6.6 with { horizon = 2 [s]; step = 1 [s]; };
+"""
+
+
+@pytest.mark.parametrize("spec", [STIFF_JOIN, STIFF_FIRST_STEP], ids=["join", "first_step"])
+def test_stiff_steps_with_a_slow_part_prove_nothing_false(tmp_path, spec):
+    """Both were proved (an audit of 2026-12-17): the Phi2(|A|) box of a stiff step
+    (delta rho(|A|) of 50 and 205) came out negative in its slow rows, which lowered
+    the input sums of a joined start's union bound and collapsed the first set's
+    error box. The truths: with w = 1, the jump at t = 1/1.1 and x1(5) = 4.09 - 0.01 (1 -
+    e^-409) = 4.08 > 3.5; in the one-mode lag, a bang-bang run reaches 7.03 > 6.6 at
+    t = 2. Both are now violated, by a replayed run."""
+    path = tmp_path / "stiff.hhv"
+    path.write_text(spec)
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
+    assert result.witness is not None
+
+
+def test_sets_that_overflow_give_unknown_not_an_internal_error(tmp_path):
+    """x' = 800 x grows past floating point within 2 s: the sets cannot be computed, and
+    the verdict says so (it was an internal error, exit 4)."""
+    path = tmp_path / "blow.hhv"
+    path.write_text("""\
+automaton P {
+  state x;
+  mode m { flow { der(x) = 800 * x; } }
+  initial m { x in point(1); }
+}
+automaton Q {
+  mode idle { }
+  initial idle { }
+}
+system S = P || Q;
+property p on S: always P.x < 10 with { horizon = 2 [s]; step = 1 [s]; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN, result.message
+    assert "overflow floating point" in result.message
+
+
 def test_an_equality_is_never_proved_from_one_side(tmp_path):
     """x stays at -1: x == 0 is false, and x <= 0 alone would hold; it must not be proved."""
     path = tmp_path / "flat.hhv"

@@ -1,11 +1,14 @@
 """Linear reachability: answers worked out by hand, and soundness and precision on 200 random
 systems against an independent high-accuracy computation of the true supremum."""
 
+import mpmath
 import numpy as np
 import pytest
+from scipy.integrate import quad
 from scipy.linalg import expm
 
-from hhv.reach.linear import Discretisation, _sampled_chord, reach_support, reach_zonotope
+from hhv.reach.linear import (Discretisation, _sampled_chord, exp_nonnegative, reach_support,
+                              reach_zonotope)
 from hhv.sets import Box, Point
 
 ALGORITHMS = (reach_zonotope, reach_support)
@@ -82,6 +85,69 @@ def test_first_box_contains_every_trajectory_of_the_first_step():
                 assert np.all(distance >= low - 1e-12) and np.all(distance <= high + 1e-12)
                 worst = max(worst, float(np.max(np.abs(distance) / np.maximum(disc.first, 1e-300))))
         assert worst > 0.05              # the box is not loose by orders of magnitude
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_a_window_is_within_the_flowpipe_and_an_instant_on_a_step_boundary_counts(algorithm):
+    """x' = 1 from 0 over [0, 1] at a step of 0.1: a window past t = 1 is an error (it
+    was cut to [0.5, 1] silently); an instant window works wherever it falls (t = 0.5
+    raised, since 0.5/0.1 divides exactly, while 0.3 did not) and bounds x(t) = t."""
+    flowpipe = algorithm([[0.0]], Point([0.0]), Point([1.0]), 0.1, 10)
+    with pytest.raises(ValueError, match="not within"):
+        flowpipe.bound([1.0], 0.5, 3.0)
+    for t in (0.0, 0.3, 0.5, 1.0):          # (rounding of the sums of steps: 1e-12)
+        assert t - 1e-12 <= flowpipe.bound([1.0], t, t) <= t + 0.2
+        assert -t - 1e-12 <= flowpipe.bound([-1.0], t, t)
+
+
+def test_exp_nonnegative_bounds_each_entry_relative_to_itself():
+    """e^N for N >= 0 with a fast part (e^200) beside a slow one that does not see it:
+    every entry, the slow ones included, is bounded above to 1e-9 of itself (mpmath at
+    50 digits), and structural zeros stay zero. scipy's expm is accurate only relative
+    to the norm there: its slow entries were off by their own size, some negative (an
+    audit of 2026-12-17)."""
+    mpmath.mp.dps = 50
+    for N in (np.array([[200.0, 200.0], [0.0, 0.0]]),
+              np.array([[200.0, 200.0, 0.0], [0.0, 0.1, 0.2], [0.0, 0.3, 0.1]]),
+              np.array([[0.5, 0.0], [1e-8, 0.25]]),
+              np.zeros((2, 2))):
+        exact = np.array(mpmath.expm(mpmath.matrix(N.tolist())).tolist(), dtype=float)
+        bound = exp_nonnegative(N)
+        assert np.all(bound >= exact), (N, bound - exact)
+        assert np.all(bound <= exact * (1 + 1e-9)), (N, bound / np.maximum(exact, 1e-300))
+
+
+def test_stiff_steps_with_a_slow_part_stay_above_the_truth():
+    """Steps where delta rho(|A|) is 50 to 166 and a slow part does not see the fast one:
+    the Phi2(|A|) box came out negative, and the bounds fell below the truth (an audit
+    of 2026-12-17). Truths in closed form or from the support formula with quadrature."""
+    # a lag x1' = 100 (x2 - x1) behind x2' = u, |u| <= 1, from 0: sup x1 = 5 - 0.01 (1 -
+    # e^-500) at t = 5 (u = 1 throughout; no input does better)
+    A = np.array([[-100.0, 100.0], [0.0, 0.0]])
+    X0, U = Point([0.0, 0.0]), Box([0.0, -1.0], [0.0, 1.0])
+    truth = 5 - 0.01 * (1 - np.exp(-500))
+    assert np.all(Discretisation.of(A, X0, U, 0.5).step >= 0)
+    for algorithm in ALGORITHMS:
+        assert truth <= algorithm(A, X0, U, 0.5, 10).bound([1.0, 0.0]) <= truth + 0.5
+    # eigenvalues -1e4 and -1e-3 at a step of 0.01: sup x1 over [0, 10] is at t = 10
+    A = np.array([[-1e4, 1e4], [0.0, -1e-3]])
+    X0, U = Box([0.9, 0.9], [1.1, 1.1]), Box([-1.0, -1.0], [1.0, 1.0])
+    d = np.array([1.0, 0.0])
+    integral = quad(lambda s: np.abs(expm(A.T * s) @ d).sum(), 0.0, 10.0, limit=400,
+                    points=[1e-4, 1e-3])[0]
+    truth = X0.support_function(expm(A.T * 10.0) @ d) + integral
+    assert truth <= reach_support(A, X0, U, 0.01, 1000).bound(d) <= truth + 0.1
+    # one stiff step of 1 s: a fast lag of a slow 2-D system, a bang-bang input
+    A = np.array([[-165.85196769205, -229.37267736890308, 31.955014470414078],
+                  [0.0, -4.289233958980004, -5.133796683232868],
+                  [0.0, -0.3102775694612545, -0.6467221236555905]])
+    x0 = np.array([-0.8569380047560353, 0.5650966100004803, -0.3220601965563923])
+    r = 0.6458448360810671
+    d = np.array([0.4192402922545969, -0.7292581412251484, 0.022768187643605994])
+    truth = d @ expm(A) @ x0 + quad(lambda s: r * abs((expm(A.T * s) @ d)[2]), 0, 1,
+                                    limit=200)[0]          # at t = 1, the largest
+    for algorithm in ALGORITHMS:
+        assert truth <= algorithm(A, Point(x0), Box([0, 0, -r], [0, 0, r]), 1.0, 1).bound(d)
 
 
 def test_zonotope_sets_enclose_the_bounds():
