@@ -318,8 +318,7 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
 NONNEGATIVE_TAIL = 1e-30
 """Bound of the Taylor tail that :func:`exp_nonnegative` adds to each entry it can reach."""
 NONNEGATIVE_ROUNDING = 1e-10
-"""Relative allowance of :func:`exp_nonnegative` for its rounding (about 1e-12 for a few
-hundred states)."""
+"""The least relative allowance of :func:`exp_nonnegative` for its rounding."""
 
 
 def exp_nonnegative(N: np.ndarray) -> np.ndarray:
@@ -336,10 +335,15 @@ def exp_nonnegative(N: np.ndarray) -> np.ndarray:
     every entry (each entry of a nonnegative matrix is below its infinity norm), is
     below NONNEGATIVE_TAIL, plus that bound in each entry the series can reach (the
     reachability pattern of N: elsewhere every power of X is zero), squared s times.
-    Each operation on nonnegative numbers is exact to a relative eps per term summed
-    (Higham, Accuracy and Stability of Numerical Algorithms, 2002, 3.5), so the result
-    is within about (K + s)(n + 1) eps of the truth, relative to each entry, and
-    NONNEGATIVE_ROUNDING covers it. Entries that overflow are infinite."""
+    A product of nonnegative matrices is exact to a relative gamma_n = n eps / (1 - n eps)
+    in each entry (Higham, Accuracy and Stability of Numerical Algorithms, 2002, 3.5),
+    so the Taylor sum is within (K + 1)(n + 2) eps of itself (each term is one product
+    and one division more than the one before), and each squaring doubles the relative
+    error and adds gamma_n: the result is within about 2^s (K + 1)(n + 2) eps of the
+    truth, entry by entry; twice that, and at least NONNEGATIVE_ROUNDING, is added
+    (1e-10 on ISS, where s = 4 and n = 274; 1e-6 where ||N|| = 1e5). Entries below 1e-300
+    are left out of this (underflow rounds them to zero); entries that overflow are
+    infinite."""
     n = N.shape[0]
     norm = float(N.sum(axis=1).max(initial=0.0))
     if not np.isfinite(norm):
@@ -365,7 +369,8 @@ def exp_nonnegative(N: np.ndarray) -> np.ndarray:
         for _ in range(s):
             total = total @ total
     total = np.where(np.isnan(total), np.inf, total)
-    return total * (1.0 + NONNEGATIVE_ROUNDING)
+    allowance = 2.0 ** (s + 1) * (k + 1) * (n + 2) * np.finfo(float).eps
+    return total * (1.0 + max(allowance, NONNEGATIVE_ROUNDING))
 
 
 def _phi2_times(M: np.ndarray, V: np.ndarray, delta: float) -> np.ndarray:
@@ -493,7 +498,9 @@ def _powers(PhiT: np.ndarray, d: np.ndarray, count: int) -> np.ndarray:
     a row of directions for each (p, n), which cost about as much as one. The first
     POWER_BLOCK are taken step by step, each further block of them at once from the
     block before, times Phi^POWER_BLOCK (one matrix product instead of POWER_BLOCK
-    matrix-vector products: the same arithmetic, in fast blocks)."""
+    matrix-vector products). Its rounding is of the order of the step-by-step
+    products': the two agree to 3e-13 of the largest entry on ISS and the building
+    (module docstring: rounding is not enclosed)."""
     ells = np.empty((count,) + d.shape)
     ells[0] = d
     Phi = PhiT.T
