@@ -107,14 +107,16 @@ def test_exp_nonnegative_bounds_each_entry_relative_to_itself():
     to the norm there: its slow entries were off by their own size, some negative (an
     audit of 2026-12-17)."""
     mpmath.mp.dps = 50
-    for N in (np.array([[200.0, 200.0], [0.0, 0.0]]),
-              np.array([[200.0, 200.0, 0.0], [0.0, 0.1, 0.2], [0.0, 0.3, 0.1]]),
-              np.array([[0.5, 0.0], [1e-8, 0.25]]),
-              np.zeros((2, 2))):
+    for N, within in ((np.array([[200.0, 200.0], [0.0, 0.0]]), 1e-9),
+                      (np.array([[200.0, 200.0, 0.0], [0.0, 0.1, 0.2], [0.0, 0.3, 0.1]]), 1e-9),
+                      (np.array([[0.5, 0.0], [1e-8, 0.25]]), 1e-9),
+                      (np.zeros((2, 2)), 1e-9),
+                      # a norm of 1e5 (19 squarings, each doubling the relative rounding)
+                      (np.array([[1e-3, 1e5, 0.0], [0.0, 1e-3, 1e-3], [1e-9, 0.0, 1e-3]]), 1e-6)):
         exact = np.array(mpmath.expm(mpmath.matrix(N.tolist())).tolist(), dtype=float)
         bound = exp_nonnegative(N)
         assert np.all(bound >= exact), (N, bound - exact)
-        assert np.all(bound <= exact * (1 + 1e-9)), (N, bound / np.maximum(exact, 1e-300))
+        assert np.all(bound <= exact * (1 + within)), (N, bound / np.maximum(exact, 1e-300))
 
 
 def test_stiff_steps_with_a_slow_part_stay_above_the_truth():
