@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.linalg import expm, matrix_balance
 
 from hhv.sets import Box, ConvexSet, Point, Zonotope, to_zonotope
 
@@ -147,12 +147,13 @@ class Discretisation:
             step = np.minimum(step, measured)
             low = np.maximum(low, sampled_low - varying)
             high = np.minimum(high, sampled_high + varying)
-            # both boxes contain the distance, so they meet, up to rounding
+            # both boxes contain the distance, so they meet, up to rounding (where they
+            # cross by that much, the box spans both ends)
             if np.any(low > high + 1e-9 * (1.0 + np.abs(low) + np.abs(high))):
                 raise DiscretisationError(
                     f"the two bounds of the first set's error disagree at delta = {delta}"
                     " (an internal inconsistency): take a smaller step")
-        first_centre, first = (low + high) / 2, np.maximum(high - low, 0.0) / 2
+        first_centre, first = (low + high) / 2, np.abs(high - low) / 2
         if not (np.all(np.isfinite(first)) and np.all(np.isfinite(step))):
             raise DiscretisationError(f"the discretisation error is not finite at delta = "
                                       f"{delta}: take a smaller step")
@@ -343,11 +344,20 @@ def exp_nonnegative(N: np.ndarray) -> np.ndarray:
     truth, entry by entry; twice that, and at least NONNEGATIVE_ROUNDING, is added
     (1e-10 on ISS, where s = 4 and n = 274; 1e-6 where ||N|| = 1e5). Entries below 1e-300
     are left out of this (underflow rounds them to zero); entries that overflow are
-    infinite."""
+    infinite. N is balanced first (scipy's matrix_balance, LAPACK's gebal, scaled by
+    powers of two, so exactly): e^N = D e^B D^-1 with B = D^-1 N D, whose norm can be
+    far smaller (a gain of 1e16 between two slow states: 52 squarings unbalanced, an
+    allowance above 1; 3 balanced. An audit of 2026-12-17 found such gains proved
+    false while the allowance did not grow with the squarings)."""
     n = N.shape[0]
-    norm = float(N.sum(axis=1).max(initial=0.0))
-    if not np.isfinite(norm):
+    if not np.all(np.isfinite(N)):
         return np.full(N.shape, np.inf)
+    # balanced first (a diagonal similarity by powers of two, exact): e^N = D e^B D^-1
+    # with B = D^-1 N D of a smaller norm, so fewer squarings
+    _B, (scale, _perm) = matrix_balance(N, permute=False, separate=True)
+    scale = 2.0 ** np.round(np.log2(scale))
+    N = N / scale[:, None] * scale[None, :]
+    norm = float(N.sum(axis=1).max(initial=0.0))
     s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
     X = N / 2.0 ** s                                  # exact: a power of two
     a = norm / 2.0 ** s
@@ -370,6 +380,8 @@ def exp_nonnegative(N: np.ndarray) -> np.ndarray:
             total = total @ total
     total = np.where(np.isnan(total), np.inf, total)
     allowance = 2.0 ** (s + 1) * (k + 1) * (n + 2) * np.finfo(float).eps
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = total * scale[:, None] / scale[None, :]
     return total * (1.0 + max(allowance, NONNEGATIVE_ROUNDING))
 
 

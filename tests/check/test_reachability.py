@@ -386,6 +386,39 @@ def test_stiff_steps_with_a_slow_part_prove_nothing_false(tmp_path, spec):
     assert result.witness is not None
 
 
+BIG_GAIN = """\
+automaton P {
+  state x;
+  state y;
+  input disturbance u in box(-1, 1);
+  mode m { flow { der(x) = 5 * x + GAIN * y + u; der(y) = 5 * y; } }
+  initial m { x in point(0); y in point(0); }
+}
+automaton C {
+  mode c { }
+  initial c { }
+}
+system S = P || C;
+property below on S: always P.x <= 0.69 with { horizon = 0.3 [s]; step = 0.1 [s]; };
+property above on S: always P.x <= 0.70 with { horizon = 0.3 [s]; step = 0.1 [s]; };
+"""
+
+
+@pytest.mark.parametrize("gain", ["1", "1e16"])
+def test_a_large_gain_on_a_state_that_stays_zero_changes_nothing(tmp_path, gain):
+    """y stays 0, so sup x over [0, 0.3] = (e^1.5 - 1)/5 = 0.69634 (u = 1) for any gain on
+    y. With 1e16 the error box's exponential has a norm of 1e15: 52 squarings, whose
+    rounding a fixed allowance did not cover, and `x <= 0.69` was proved (an audit of
+    2026-12-17). Now it is violated, and `x <= 0.70` proved with the bound at the truth."""
+    path = tmp_path / "big_gain.hhv"
+    path.write_text(BIG_GAIN.replace("GAIN", gain))
+    below, above = check_file(path)
+    assert below.verdict is Verdict.VIOLATED, below.message
+    assert above.verdict is Verdict.PROVED, above.message
+    (entry,) = above.certificate["constraints"]
+    assert (np.exp(1.5) - 1) / 5 <= entry["bound"] <= (np.exp(1.5) - 1) / 5 + 1e-3
+
+
 def test_sets_that_overflow_give_unknown_not_an_internal_error(tmp_path):
     """x' = 800 x grows past floating point within 2 s: the sets cannot be computed, and
     the verdict says so (it was an internal error, exit 4)."""

@@ -112,7 +112,9 @@ def test_exp_nonnegative_bounds_each_entry_relative_to_itself():
                       (np.array([[0.5, 0.0], [1e-8, 0.25]]), 1e-9),
                       (np.zeros((2, 2)), 1e-9),
                       # a norm of 1e5 (19 squarings, each doubling the relative rounding)
-                      (np.array([[1e-3, 1e5, 0.0], [0.0, 1e-3, 1e-3], [1e-9, 0.0, 1e-3]]), 1e-6)):
+                      (np.array([[1e-3, 1e5, 0.0], [0.0, 1e-3, 1e-3], [1e-9, 0.0, 1e-3]]), 1e-6),
+                      # a gain of 1e15 between two slow states: balanced, 3 squarings
+                      (np.array([[0.1, 1e15], [0.0, 0.1]]), 1e-9)):
         exact = np.array(mpmath.expm(mpmath.matrix(N.tolist())).tolist(), dtype=float)
         bound = exp_nonnegative(N)
         assert np.all(bound >= exact), (N, bound - exact)
