@@ -318,6 +318,9 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
 
 NONNEGATIVE_TAIL = 1e-30
 """Bound of the Taylor tail that :func:`exp_nonnegative` adds to each entry it can reach."""
+MAX_BALANCE_RATIO = 1e200
+"""Largest ratio of :func:`exp_nonnegative`'s balancing scales; above it, no balancing
+(the tail it adds would have to reach below the smallest float)."""
 NONNEGATIVE_ROUNDING = 1e-10
 """The least relative allowance of :func:`exp_nonnegative` for its rounding."""
 
@@ -334,7 +337,8 @@ def exp_nonnegative(N: np.ndarray) -> np.ndarray:
     nonnegative, so no cancellation occurs: with X = N / 2^s (||X||_inf <= 1/4), the
     Taylor sum of e^X up to the term K where the tail, at most 2 ||X||^(K+1)/(K+1)! in
     every entry (each entry of a nonnegative matrix is below its infinity norm), is
-    below NONNEGATIVE_TAIL, plus that bound in each entry the series can reach (the
+    below NONNEGATIVE_TAIL (divided by the balancing's largest scale ratio, below, which
+    it is multiplied by), plus that bound in each entry the series can reach (the
     reachability pattern of N: elsewhere every power of X is zero), squared s times.
     A product of nonnegative matrices is exact to a relative gamma_n = n eps / (1 - n eps)
     in each entry (Higham, Accuracy and Stability of Numerical Algorithms, 2002, 3.5),
@@ -356,13 +360,18 @@ def exp_nonnegative(N: np.ndarray) -> np.ndarray:
     # with B = D^-1 N D of a smaller norm, so fewer squarings
     _B, (scale, _perm) = matrix_balance(N, permute=False, separate=True)
     scale = 2.0 ** np.round(np.log2(scale))
+    ratio = float(scale.max() / scale.min())
+    if ratio > MAX_BALANCE_RATIO:
+        scale, ratio = np.ones(n), 1.0
     N = N / scale[:, None] * scale[None, :]
     norm = float(N.sum(axis=1).max(initial=0.0))
     s = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
     X = N / 2.0 ** s                                  # exact: a power of two
     a = norm / 2.0 ** s
+    # the tail, added in the balanced coordinates, grows by up to the scale ratio
+    target = NONNEGATIVE_TAIL / ratio
     total, term, k, tail = np.eye(n), np.eye(n), 0, 2.0 * a
-    while tail > NONNEGATIVE_TAIL:                    # tail: 2 a^(k+1)/(k+1)!
+    while tail > target:                              # tail: 2 a^(k+1)/(k+1)!
         k += 1
         term = term @ X / k
         total += term

@@ -121,6 +121,26 @@ def test_exp_nonnegative_bounds_each_entry_relative_to_itself():
         assert np.all(bound <= exact * (1 + within)), (N, bound / np.maximum(exact, 1e-300))
 
 
+def test_exp_nonnegative_is_never_below_the_exponential_on_random_matrices():
+    """60 random nonnegative matrices (1 to 5 states, sparse or dense, entries spread over
+    24 orders of magnitude, norms up to 500): no entry below mpmath's e^N at 80 digits,
+    and each within 1e-4 of it or 1e-12 of its row's largest (the Taylor tail, 1e-30
+    where the series reaches, grows by the balancing's scale ratios)."""
+    mpmath.mp.dps = 80
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        n = int(rng.integers(1, 6))
+        N = rng.uniform(0, 1, (n, n)) * (rng.uniform(size=(n, n)) < rng.uniform(0.2, 1.0))
+        N *= 10.0 ** rng.uniform(-12, 12, (n, n)) if rng.uniform() < 0.5 else 10.0 ** rng.uniform(-3, 2)
+        if N.max(initial=0.0) > 500:
+            N *= 500 / N.max()
+        exact = np.array(mpmath.expm(mpmath.matrix(N.tolist())).tolist(), dtype=float)
+        bound = exp_nonnegative(N)
+        assert np.all(bound >= exact), (N, bound - exact)
+        slack = 1e-4 * exact + 1e-12 * exact.max(axis=1, keepdims=True)
+        assert np.all(bound <= exact + slack), (N, bound - exact)
+
+
 def test_stiff_steps_with_a_slow_part_stay_above_the_truth():
     """Steps where delta rho(|A|) is 50 to 166 and a slow part does not see the fast one:
     the Phi2(|A|) box came out negative, and the bounds fell below the truth (an audit
