@@ -360,7 +360,6 @@ def _no_run(model: Model, prop: Property, product: Product, start: float,
     return None
 
 
-
 def _abstraction_note(product: Product) -> str:
     return (f"untimed abstraction: {len(product.modes)} product modes, "
             f"{len(product.edges)} edges, of {product.full_size} mode tuples")

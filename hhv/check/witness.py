@@ -293,8 +293,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             if any(h @ x > b for h, b in guard):
                 # the sets' windows put the jump early: flow on (same disturbance)
                 # until the guard holds, at most LATE_STEPS steps
-                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x,
-                             lambda _t, y, guard=guard: max(h @ y - b for h, b in guard))
+                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x, _below(guard))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
                 if np.any(_outside(H, slack, strict, late.y)):

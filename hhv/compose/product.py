@@ -1160,11 +1160,9 @@ def enabled_throughout_init(system: System, initial: ModeTuple,
     invariant on the way of some alternative, as :func:`_covered` decides. Init is a
     union (:func:`initial_conditions`): every part must pass.
     """
-    for conditions in initial_conditions(system, initial):
-        rows = [_path_rows(system, initial, conditions, edges) for edges in alternatives]
-        if not rows or not _covered(rows[0][0], [path for _domain, path in rows]):
-            return False
-    return True
+    return all(_covered([_path_rows(system, initial, conditions, edges)
+                         for edges in alternatives])
+               for conditions in initial_conditions(system, initial))
 
 
 def enabled_after(system: System, entry: ProductEdge,
@@ -1183,31 +1181,32 @@ def enabled_after(system: System, entry: ProductEdge,
     """
     paths = [[entry, *chain] for chain in chains]
     if not only_at_start:
-        rows = [_path_rows(system, entry.source, None, steps, entry=1) for steps in paths]
-        return bool(rows) and _covered(rows[0][0], [path for _domain, path in rows])
+        return _covered([_path_rows(system, entry.source, None, steps, entry=1)
+                         for steps in paths])
     held = {name for name, flow in composed_flows(system, entry.source).items()
             if _is_zero(flow)}
-    for conditions in initial_conditions(system, entry.source):
-        rows = [_path_rows(system, entry.source, conditions, steps, entry=1, held=held)
-                for steps in paths]
-        if not rows or not _covered(rows[0][0], [path for _domain, path in rows]):
-            return False
-    return True
+    return all(_covered([_path_rows(system, entry.source, conditions, steps, entry=1,
+                                    held=held) for steps in paths])
+               for conditions in initial_conditions(system, entry.source))
 
 
 COVER_CHOICES = 256
 """The most choices of one row per chain that :func:`_covered` checks (an LP each)."""
 
 
-def _covered(domain: _Rows, paths: list[_Rows]) -> bool:
-    """Does each state of ``domain`` satisfy every row of some path? (The paths share
-    the domain's variables.) First each path alone (:func:`_implied`). Else, with R_i
+def _covered(pairs: list[tuple[_Rows, _Rows]]) -> bool:
+    """Does each state of the domain satisfy every row of some path? ``pairs`` are the
+    (domain, path) of :func:`_path_rows` for each path, with one domain; none gives
+    False. First each path alone (:func:`_implied`). Else, with R_i
     the rows of path i that some state of the domain breaks, a state outside every
     path's region breaks one row of each: the domain is covered when, for every choice
     of one row from each R_i, no state of it breaks all the chosen rows (an LP each;
     more than COVER_CHOICES choices give False). A path with an undecided atom or an
     equality counts as enabled nowhere."""
-    usable = [path for path in paths if not path.undecided and not path.equalities]
+    if not pairs:
+        return False
+    domain = pairs[0][0]
+    usable = [path for _domain, path in pairs if not path.undecided and not path.equalities]
     if any(_implied(domain, path) for path in usable):
         return True
     if len(usable) < 2:
