@@ -323,16 +323,21 @@ def _outside(H: np.ndarray, slack: np.ndarray, strict: np.ndarray, Y: np.ndarray
                            values > slack[:, None]), axis=0)
 
 
+def _field(A: np.ndarray, u: np.ndarray, enclosure):
+    """The mode's exact vector field y -> A y + u (+ the enclosure's terms at y)."""
+    if enclosure is None:
+        return lambda y: A @ y + u
+    return enclosure.field(A, u)
+
+
 def _flow(mode, xi: np.ndarray, t0: float, t1: float, x: np.ndarray, until=None):
     """solve_ivp of the mode's exact flow (its enclosure's terms at their true values)
     with the disturbance xi held, from x at t0 to t1 (DOP853, rtol 1e-10, dense output);
     ``until``, a function of (t, y), stops it where it falls to 0. None if it fails."""
-    A, u, enclosure = mode.A, mode.U.c + mode.U.G @ xi, mode.enclosure   # xi is held
+    field = _field(mode.A, mode.U.c + mode.U.G @ xi, mode.enclosure)   # xi is held
 
     def rhs(_t, y):
-        if enclosure is None:
-            return A @ y + u
-        return A @ y + u + enclosure.value(y)
+        return field(y)
 
     events = None
     if until is not None:
@@ -614,7 +619,7 @@ def _in_goal(regions, x: np.ndarray) -> bool:
 def _leaves(mode: PathMode, h: np.ndarray, x: np.ndarray) -> bool:
     """The flow at x points out of the row h.x <= b, clearly (not a graze, which a
     run could survive): h.f(x) > 1e-6 |h| |f(x)|."""
-    f = mode.A @ x + mode.u + (0.0 if mode.enclosure is None else mode.enclosure.value(x))
+    f = _field(mode.A, mode.u, mode.enclosure)(x)
     return float(h @ f) > 1e-6 * float(np.linalg.norm(h) * np.linalg.norm(f))
 
 
@@ -655,10 +660,10 @@ def _flow_events(mode: PathMode, t0: float, t1: float, x: np.ndarray, events):
     """solve_ivp of the mode's flow from x at t0 towards t1, stopped by ``events``."""
     if t1 <= t0:
         return None
-    A, u, enclosure = mode.A, mode.u, mode.enclosure
+    field = _field(mode.A, mode.u, mode.enclosure)
 
     def rhs(_t, y):
-        return A @ y + u + (0.0 if enclosure is None else enclosure.value(y))
+        return field(y)
 
     sol = solve_ivp(rhs, (t0, t1), x, method="DOP853", rtol=1e-10, atol=1e-12,
                     events=events, dense_output=True)

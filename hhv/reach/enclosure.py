@@ -107,36 +107,51 @@ class FlowEnclosure:
             matrices = [c.matrix(layout) for _o, _m, c in self.rows]
         except KeyError as name:
             raise NotEnclosable(f"{name} is not a state") from None
-        # value() in a few array operations: the atoms' arguments as one matrix, each
-        # row of a coefficient l_m stacked with the index of its monomial's atoms
-        # (padded with a constant 1) and the state it adds to
-        atoms = list(self.arguments)
-        index = {a: i for i, a in enumerate(atoms)}
+        # field() in a few array operations: the atoms' arguments as one matrix, the
+        # atoms of one function side by side, and for each distinct monomial m the
+        # matrix [L_m | k_m] of its coefficients l_m(x) = L_m x + k_m
         n = sum(layout.values())
-        self._argument = np.array([s * f.a for f, s in self.arguments.values()]).reshape(-1, n)
-        self._offset = np.array([s * f.b for f, s in self.arguments.values()])
-        self._functions = [(name, np.array([i for i, a in enumerate(atoms)
-                                            if a.function == name]))
+        atoms = sorted(self.arguments, key=lambda a: a.function)      # stable
+        index = {a: i for i, a in enumerate(atoms)}
+        self._argument = np.array([self.arguments[a][1] * self.arguments[a][0].a
+                                   for a in atoms]).reshape(-1, n)
+        self._offset = np.array([self.arguments[a][1] * self.arguments[a][0].b
+                                 for a in atoms])
+        self._functions = [(_POINT[name], min(i for i, a in enumerate(atoms) if a.function == name),
+                            1 + max(i for i, a in enumerate(atoms) if a.function == name))
                            for name in sorted({a.function for a in atoms})]
-        degree = max((len(m) for _o, m, _c in self.rows), default=0)
+        distinct = {m: j for j, m in enumerate(dict.fromkeys(m for _o, m, _c in self.rows))}
+        degree = max((len(m) for m in distinct), default=0)
         self._monomials = np.array([[index[a] for a in m] + [len(atoms)] * (degree - len(m))
-                                    for _o, m, c in self.rows for _ in range(c.rows)],
-                                   dtype=int).reshape(-1, degree)
-        self._coefficients = (np.vstack(matrices) if matrices else np.zeros((0, n)))
-        self._constants = np.concatenate([c.constant[:, 0] for _o, _m, c in self.rows]
-                                         or [np.zeros(0)])
-        self._targets = np.concatenate([np.arange(o, o + c.rows) for o, _m, c in self.rows]
-                                       or [np.zeros(0, dtype=int)])
+                                    for m in distinct], dtype=int).reshape(-1, degree)
+        terms = np.zeros((n, len(distinct), n + 1))
+        for (offset, monomial, c), matrix in zip(self.rows, matrices):
+            rows = slice(offset, offset + c.rows)
+            terms[rows, distinct[monomial], :n] += matrix
+            terms[rows, distinct[monomial], n] += c.constant[:, 0]
+        self._terms = terms.reshape(n, -1)
 
-    def value(self, x: np.ndarray) -> np.ndarray:
-        """The exact value of the enclosed terms at the stacked state x (simulation)."""
-        arguments = self._argument @ x + self._offset
-        atoms = np.ones(arguments.size + 1)
-        for name, where in self._functions:
-            atoms[where] = _POINT[name](arguments[where])
-        factors = atoms[self._monomials].prod(axis=1)
-        return np.bincount(self._targets, factors * (self._coefficients @ x + self._constants),
-                           minlength=x.shape[0])
+    def field(self, A: np.ndarray, u: np.ndarray):
+        """The function y -> A y + u + (the enclosed terms at y), exact up to rounding
+        (simulation calls it some ten thousand times a run, so it takes a few array
+        operations): with the monomial 1 carrying [A | u] and each distinct monomial
+        m of the atoms the matrix [L_m | k_m] of its coefficient l_m(y) = L_m y + k_m,
+
+            f(y) = [A | u | L_1 | k_1 | ... | L_M | k_M] ((1, m_1(y), ..., m_M(y)) (x) (y, 1)),
+
+        with (x) the Kronecker product."""
+        matrix = np.hstack([np.asarray(A, dtype=float),
+                            np.asarray(u, dtype=float).reshape(-1, 1), self._terms])
+        argument, offset, functions = self._argument, self._offset, self._functions
+        monomials, one = self._monomials, np.ones(1)
+
+        def f(y: np.ndarray) -> np.ndarray:
+            arguments = argument @ y + offset
+            atoms = np.concatenate([g(arguments[a:b]) for g, a, b in functions] + [one])
+            factors = np.concatenate((one, atoms[monomials].prod(axis=1)))
+            return matrix @ np.multiply.outer(factors, np.concatenate((y, one))).ravel()
+
+        return f
 
     def _form(self, affine: AffineForm, row: int) -> tuple[Form, float] | None:
         try:

@@ -174,11 +174,12 @@ class Zonotope(ConvexSet):
         if limit < n:
             raise ValueError(f"order {order} leaves fewer than n = {n} generators")
         boxed = m - limit + n
-        score = np.abs(self.G).sum(axis=0) - np.abs(self.G).max(axis=0)
-        order_ = np.argsort(score, kind="stable")
-        small, large = order_[:boxed], order_[boxed:]
-        box = np.diag(np.abs(self.G[:, small]).sum(axis=1))
-        return Zonotope.trusted(self.c, np.hstack([self.G[:, large], box]))
+        size = np.abs(self.G)
+        order_ = np.argsort(size.sum(axis=0) - size.max(axis=0), kind="stable")
+        G = np.zeros((n, limit))               # the kept generators, then the box
+        G[:, :limit - n] = self.G[:, order_[boxed:]]
+        G[:, limit - n:] = np.diag(size[:, order_[:boxed]].sum(axis=1))
+        return Zonotope.trusted(self.c, G)
 
     def intersect_halfspace(self, a, b: float) -> "Zonotope | None":
         """An enclosing zonotope of {x in Z : a.x <= b}, or None when that is empty

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from hhv.check.reachability import _Linearised
+from hhv.check.witness import _field
 from hhv.compose.product import compose, composed_flows
 from hhv.model.expr import atom_polynomial, evaluate
 
@@ -35,6 +36,40 @@ def test_atom_polynomials_equal_the_flows(mission_product):
     assert checked > 100
 
 
+def _spec_flow(linear, flows, x):
+    """The spec's flow at the stacked state x, each disturbance at its bound's centre."""
+    values, start = {}, 0
+    for name, dim in linear.states.items():
+        values[name] = x[start:start + dim].reshape(-1, 1)
+        start += dim
+    for name, (_dim, bound) in linear.disturbances.items():
+        values[name] = bound.interval_hull().center.reshape(-1, 1)
+    out, start = np.zeros(linear.n), 0
+    for name, dim in linear.states.items():
+        if name in flows:
+            out[start:start + dim] = evaluate(flows[name], values)[:, 0]
+        start += dim
+    return out
+
+
+def test_the_simulated_field_is_the_spec_flow_in_every_mode(mission_product):
+    """The field that simulations integrate (the enclosure's fused form) equals the
+    spec's flow at random states, angles of several radians included."""
+    linear, product = mission_product
+    rng = np.random.default_rng(3)
+    enclosed = 0
+    for mode in product.modes:
+        A, U, enclosure = linear.flow(mode)
+        enclosed += enclosure is not None
+        field = _field(A, U.c, enclosure)
+        flows = composed_flows(linear.system, mode)
+        for _ in range(20):
+            x = rng.normal(scale=3.0, size=linear.n)
+            exact = _spec_flow(linear, flows, x)
+            assert np.allclose(field(x), exact, rtol=1e-12, atol=1e-12 * np.abs(exact).max())
+    assert enclosed >= 8
+
+
 def test_the_remainder_box_contains_every_remainder(mission_product):
     """Draw ranges for the forms, then states whose forms lie in them: the exact
     nonlinear terms minus the linear part lie in the remainder box."""
@@ -45,19 +80,8 @@ def test_the_remainder_box_contains_every_remainder(mission_product):
     n = linear.n
     flows = composed_flows(linear.system, mode)
 
-    def exact(x):   # the spec's flow at x, each disturbance at the centre of its bound
-        values, start = {}, 0
-        for name, dim in linear.states.items():
-            values[name] = x[start:start + dim].reshape(-1, 1)
-            start += dim
-        for name, (_dim, bound) in linear.disturbances.items():
-            values[name] = bound.interval_hull().center.reshape(-1, 1)
-        out, start = np.zeros(n), 0
-        for name, dim in linear.states.items():
-            if name in flows:
-                out[start:start + dim] = evaluate(flows[name], values)[:, 0]
-            start += dim
-        return out
+    def exact(x):
+        return _spec_flow(linear, flows, x)
 
     centre_state = np.zeros(n)
     spread = np.full(n, 0.3)
@@ -68,11 +92,12 @@ def test_the_remainder_box_contains_every_remainder(mission_product):
     centre = enclosure.centre(ranges)
     A_lin, c_lin = enclosure.linear_part(n, centre)
     low, high = enclosure.remainder(n, centre, ranges)
+    field, terms = enclosure.field(A, U.c), enclosure.field(np.zeros((n, n)), np.zeros(n))
     for _ in range(500):
         x = centre_state + spread * rng.uniform(-1, 1, n)
         # the enclosed terms plus the affine part are the spec's flow (evaluate())
-        assert np.allclose(A @ x + U.c + enclosure.value(x), exact(x), atol=1e-12)
-        r = enclosure.value(x) - (A_lin @ x + c_lin)
+        assert np.allclose(field(x), exact(x), atol=1e-12)
+        r = terms(x) - (A_lin @ x + c_lin)
         assert np.all(r >= low - 1e-12) and np.all(r <= high + 1e-12)
     # and the box is not vacuous: it is small for small angles
     assert np.max(high - low) < 2.0
