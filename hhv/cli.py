@@ -15,6 +15,7 @@ from pathlib import Path
 import hhv._blas  # noqa: F401  (first: it sets the BLAS threads before numpy loads)
 from hhv import __version__
 from hhv.check import check_paths
+from hhv.check.runner import usable_cpus
 from hhv.check.verdict import EXIT_INTERNAL, EXIT_INVALID
 from hhv.compose.export import product_dot, product_json
 from hhv.compose.product import compose, full_product
@@ -28,6 +29,17 @@ class _Parser(argparse.ArgumentParser):
         self.print_usage(sys.stderr)
         sys.stderr.write(f"hhv: error: {message}\n")
         raise SystemExit(EXIT_INVALID)
+
+
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes, at least 1 "
+                                         f"(got {text!r})")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -71,6 +83,9 @@ def _parser() -> argparse.ArgumentParser:
                        "(default: the folder of each file)")
     check.add_argument("--allow-unknown", action="store_true",
                        help="exit 0 rather than 3 when some verdicts are unknown")
+    check.add_argument("-j", "--jobs", type=_jobs, default=None, metavar="N",
+                       help="check the properties in up to N processes (default: one per "
+                       "usable processor; 1: in this process)")
     return parser
 
 
@@ -143,7 +158,8 @@ def _pick_system(model, name: str | None):
 
 def _check(args) -> int:
     root = Path(args.import_root) if args.import_root else None
-    report = check_paths(args.paths, import_root=root)
+    report = check_paths(args.paths, import_root=root,
+                         jobs=usable_cpus() if args.jobs is None else args.jobs)
     for result in report.results:
         if result.diagnostics:
             _print_diagnostics(result.diagnostics)

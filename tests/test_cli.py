@@ -159,3 +159,58 @@ def test_a_bound_that_is_not_finite_is_null_in_json(tmp_path):
     result = json.loads(out.stdout)["results"][0]
     assert result["verdict"] == "unknown"
     assert result["certificate"]["constraints"][0]["bound"] is None
+
+
+JOBS_SPEC = """\
+automaton Heater {
+  state x;
+  input disturbance d in box(-0.05, 0.05);
+  mode on  { flow { der(x) = -x + 2 + d; } inv { x <= 1.5; } }
+  mode off { flow { der(x) = -x + d; } inv { x >= 0.5; } }
+  initial on { x in box(0.6, 0.7); }
+  edge on -> off when x >= 1.5;
+  edge off -> on when x <= 0.5;
+}
+automaton Clock {
+  state t;
+  mode run { flow { der(t) = 1; } }
+  initial run { t in point(0); }
+}
+system Room = Heater || Clock;
+property warm on Room: always Heater.x < 1.6 with { horizon = 10 [s]; step = 0.01 [s]; };
+property cold on Room: always Heater.x > 0.4 with { horizon = 10 [s]; step = 0.01 [s]; };
+property tight on Room: always Heater.x < 1.45 with { horizon = 10 [s]; };
+property cools on Room: ctl EF Heater in off;
+property live on Room: deadlock_free;
+"""
+
+
+def test_several_processes_give_the_same_report(tmp_path):
+    """-j 2 checks in forked processes (the two properties of one reachability run
+    together); the report is the one of -j 1, in the same order, invalid files too."""
+    (tmp_path / "a_room.hhv").write_text(JOBS_SPEC)
+    (tmp_path / "b_broken.hhv").write_text("automaton {\n")
+    (tmp_path / "c_room.hhv").write_text(JOBS_SPEC.replace("1.45", "1.55"))
+    reports = []
+    for jobs in ("1", "2"):
+        out = run("check", "-j", jobs, "--format", "json", tmp_path)
+        assert out.returncode == 2, out.stderr          # the broken file
+        report = json.loads(out.stdout)
+        for result in report["results"]:
+            result.pop("time_s")
+        reports.append(report)
+    assert reports[0] == reports[1]
+    verdicts = [(r["file"].rsplit("/", 1)[-1], r["property"], r["verdict"])
+                for r in reports[0]["results"]]
+    assert verdicts[:5] == [("a_room.hhv", "warm", "proved"), ("a_room.hhv", "cold", "proved"),
+                            ("a_room.hhv", "tight", "violated"),
+                            ("a_room.hhv", "cools", "proved"), ("a_room.hhv", "live", "unknown")]
+    assert verdicts[5] == ("b_broken.hhv", None, "error")
+    assert verdicts[8] == ("c_room.hhv", "tight", "proved")
+
+
+@pytest.mark.parametrize("jobs", ["0", "two"])
+def test_jobs_must_be_a_positive_number(jobs, tmp_path):
+    out = run("check", "-j", jobs, tmp_path)
+    assert out.returncode == 2 and "--jobs" in out.stderr and "at least 1" in out.stderr
+    assert "Traceback" not in out.stderr

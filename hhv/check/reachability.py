@@ -354,10 +354,12 @@ def _ranges_inside(found: dict, assumed: dict) -> bool:
     return all(assumed[k][0] < low and high < assumed[k][1] for k, (low, high) in found.items())
 
 
-def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
+def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe,
+                    probe_ranges: dict):
     """Reachability with the nonlinear atoms enclosed, by assume-guarantee rounds.
 
-    Round 0 is ``probe``, the small-angle model's flowpipe (no remainder). Each later
+    Round 0 is ``probe``, the small-angle model's flowpipe (no remainder), with the
+    ranges ``probe_ranges`` (:func:`_all_ranges` of it). Each later
     round assumes
     ranges for the enclosure's forms in every mode (the last round's, widened)
     and adds the remainder they imply. When every mode that the round reaches
@@ -400,9 +402,9 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe):
                 return None, round_ + 1, f"the flowpipe: {reason}"
             except NotFinite:
                 return None, round_ + 1, "the reachable sets overflow floating point"
+            found = _all_ranges(flowpipe, modes)
         else:
-            flowpipe = probe
-        found = _all_ranges(flowpipe, modes)
+            flowpipe, found = probe, probe_ranges
         if any(r is None for r in found.values()):
             return None, round_ + 1, "a range is unbounded"
         if halted:
@@ -500,6 +502,14 @@ class _Analysis:
     in ``initial`` only)."""
     _enclosed: tuple | None = None
     _zero_inside: bool | None = None
+    _probe_ranges: dict | None = None
+
+    def probe_ranges(self) -> dict:
+        """The ranges of every reached mode's enclosure forms over the probe's sets
+        (:func:`_all_ranges`), computed once."""
+        if self._probe_ranges is None:
+            self._probe_ranges = _all_ranges(self.probe, self.modes)
+        return self._probe_ranges
 
     @functools.cached_property
     def by_name(self) -> dict[str, _Mode]:
@@ -516,7 +526,8 @@ class _Analysis:
             return self.probe, 0, ""
         if self._enclosed is None:
             self._enclosed = _enclosed_reach(self.modes, self.edges, self.initial,
-                                             self.horizon, self.step, self.probe)
+                                             self.horizon, self.step, self.probe,
+                                             self.probe_ranges())
         return self._enclosed
 
     def zero_inside(self) -> bool:
@@ -536,7 +547,7 @@ class _Analysis:
             modes = self.by_name
             self._zero_inside = all(
                 ranges is not None and modes[name].enclosure.contains_zero(ranges)
-                for name, ranges in _all_ranges(self.probe, self.modes).items())
+                for name, ranges in self.probe_ranges().items())
         return self._zero_inside
 
 

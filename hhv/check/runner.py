@@ -6,7 +6,10 @@ Each property kind is dispatched to the analysis registered for it in
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable
@@ -50,20 +53,33 @@ def collect_spec_files(paths: list[str]) -> list[Path]:
 
 def check_file(path: Path, import_root: Path | None = None) -> list[Result]:
     """Load one spec file and check each property it declares."""
+    loaded = _load(path, import_root)
+    if isinstance(loaded, Result):
+        return [loaded]
+    return _check(loaded, list(range(len(loaded.own_properties()))))
+
+
+def _load(path: Path, import_root: Path | None) -> Model | Result:
+    """The file's model, or the error result that says why it is invalid."""
     start = time.perf_counter()
     try:
-        model = load(path, import_root=import_root)
+        return load(path, import_root=import_root)
     except SpecError as error:
         first = error.diagnostics[0]
         count = len(error.diagnostics)
         message = f"{first.span.path}:{first.span.line}:{first.span.column}: {first.message}"
         if count > 1:
             message += f" (and {count - 1} more)"
-        return [Result(str(path), None, None, Verdict.ERROR, "elaboration",
-                       time.perf_counter() - start, message,
-                       diagnostics=tuple(error.diagnostics))]
-    return [covering(model, prop, ANALYSES[prop.kind](model, prop))
-            for prop in model.own_properties()]
+        return Result(str(path), None, None, Verdict.ERROR, "elaboration",
+                      time.perf_counter() - start, message,
+                      diagnostics=tuple(error.diagnostics))
+
+
+def _check(model: Model, chosen: list[int]) -> list[Result]:
+    """The results of the model's properties ``chosen`` (indices in own_properties)."""
+    props = model.own_properties()
+    return [covering(model, props[i], ANALYSES[props[i].kind](model, props[i]))
+            for i in chosen]
 
 
 def covering(model: Model, prop: Property, result: Result) -> Result:
@@ -98,10 +114,71 @@ def covering(model: Model, prop: Property, result: Result) -> Result:
         f"{result.verdict.value}: {result.message}"))
 
 
-def check_paths(paths: list[str], import_root: Path | None = None) -> Report:
-    """Check every spec file under ``paths``; raises UsageError on a missing path."""
+def check_paths(paths: list[str], import_root: Path | None = None, jobs: int = 1) -> Report:
+    """Check every spec file under ``paths``; raises UsageError on a missing path.
+
+    With ``jobs`` > 1 the properties are checked in up to that many processes, forked
+    from this one after every file is loaded (where the platform can fork); the report
+    is the same, in the same order. The properties that read one reachability run
+    (:func:`_tasks`) stay in one process, which computes that run once."""
     report = Report()
-    for path in collect_spec_files(paths):
+    files = collect_spec_files(paths)
+    loaded = [_load(path, import_root) for path in files]
+    tasks = [(shared, f, chosen) for f, model in enumerate(loaded)
+             if isinstance(model, Model) for shared, chosen in _tasks(model)]
+    tasks.sort(key=lambda task: not task[0])      # the long ones first (a stable sort)
+    found: dict[tuple[int, int], Result] = {}
+    workers = min(jobs, len(tasks))
+    if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
+        global _LOADED
+        _LOADED = loaded
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
+        try:
+            for (_shared, f, chosen), results in zip(tasks, pool.map(_run, tasks)):
+                found.update({(f, i): r for i, r in zip(chosen, results)})
+        finally:
+            pool.shutdown(cancel_futures=True)
+            _LOADED = []
+    else:
+        for _shared, f, chosen in tasks:
+            found.update({(f, i): r for i, r in zip(chosen, _check(loaded[f], chosen))})
+    for f, (path, model) in enumerate(zip(files, loaded)):
         report.files.append(str(path))
-        report.results.extend(check_file(path, import_root))
+        if isinstance(model, Result):
+            report.results.append(model)
+        else:
+            report.results.extend(found[f, i] for i in range(len(model.own_properties())))
     return report
+
+
+def _tasks(model: Model) -> list[tuple[bool, list[int]]]:
+    """The model's properties (indices in own_properties) in groups, each checked in one
+    process, and whether the group's properties share a reachability run: the `always`
+    and `never` properties of one system, horizon, step and model (the spec's or the
+    small-angle one) read one run (:func:`hhv.check.reachability._reach` keeps it), so
+    they go together; every other property alone."""
+    shared: dict[tuple, list[int]] = {}
+    alone = []
+    for i, prop in enumerate(model.own_properties()):
+        if prop.kind in REACHABILITY_ANALYSES:
+            shared.setdefault((prop.system, prop.horizon, prop.step, prop.linearised),
+                              []).append(i)
+        else:
+            alone.append((False, [i]))
+    return [(True, group) for group in shared.values()] + alone
+
+
+_LOADED: list = []
+"""The loaded models, for the forked processes of :func:`check_paths`."""
+
+
+def _run(task: tuple[bool, int, list[int]]) -> list[Result]:
+    _shared, f, chosen = task
+    return _check(_LOADED[f], chosen)
+
+
+def usable_cpus() -> int:
+    """The processors this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
