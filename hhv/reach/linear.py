@@ -242,6 +242,8 @@ CHORD_SAMPLE = 0.01
 h rho(|A|) <= CHORD_SAMPLE, up to MAX_CHORD_SAMPLES of them: its slack over a
 sub-interval is about h rho(|A|) |e^{At} x| (sound for any h; only its size changes)."""
 MAX_CHORD_SAMPLES = 5000
+CHORD_BLOCK = 1_000_000
+"""Entries of the grid's flow matrices e^{A~t_j} that :func:`_sampled_chord` holds at once."""
 
 
 def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
@@ -287,27 +289,36 @@ def _sampled_chord(A: np.ndarray, u: np.ndarray, delta: float,
     exact = Z is not None and samples * n * (Z.G.shape[1] + 1) <= EXACT_CHORD_BUDGET
     if exact:
         c, G = np.append(Z.c, 1.0), np.vstack([Z.G, np.zeros((1, Z.G.shape[1]))])
-    flow, identity = np.eye(n + 1), np.eye(n + 1)[:n]
+    identity = np.eye(n + 1)[:n]
     low, high = np.zeros(n), np.zeros(n)
     Mlo, Mhi = np.zeros((n, n + 1)), np.zeros((n, n + 1))
     motion = np.zeros(n)         # the largest |e^{A~t_j}| int_0^h e^{|A~|r} dr |A X0 + u|
     W = np.zeros((n, n))
-    for j in range(samples):
-        M = flow[:n] - identity - (j * h / delta) * jump
+    spread_field = within @ field
+    block = max(1, CHORD_BLOCK // (n + 1) ** 2)     # grid points handled as one array
+    flow = np.eye(n + 1)
+    for first in range(0, samples, block):
+        count = min(block, samples - first)
+        flows = np.empty((count, n, n + 1))            # e^{A~t_j}, its first n rows
+        for j in range(count):
+            flows[j] = flow[:n]
+            flow = flow @ E
+        along = (np.arange(first, first + count) * (h / delta))[:, None, None]
+        M = flows - identity - along * jump
         ahead = M - (h / delta) * jump
-        magnitude_j = np.abs(flow[:n])
-        moved = magnitude_j @ (within @ field)
+        magnitude_j = np.abs(flows)
+        moved = magnitude_j @ spread_field                               # (count, n)
         if exact:
             for N in (M, ahead):
-                spread_j = np.abs(N @ G).sum(axis=1) + moved
-                low = np.minimum(low, N @ c - spread_j)
-                high = np.maximum(high, N @ c + spread_j)
+                spread_j = np.abs(N @ G).sum(axis=2) + moved
+                centre = N @ c
+                low = np.minimum(low, (centre - spread_j).min(axis=0))
+                high = np.maximum(high, (centre + spread_j).max(axis=0))
         else:
-            motion = np.maximum(motion, moved)
-            Mlo = np.minimum(Mlo, np.minimum(M, ahead))
-            Mhi = np.maximum(Mhi, np.maximum(M, ahead))
-        W += h * magnitude_j[:, :n] @ growth
-        flow = flow @ E
+            motion = np.maximum(motion, moved.max(axis=0))
+            Mlo = np.minimum(Mlo, np.minimum(M, ahead).min(axis=0))
+            Mhi = np.maximum(Mhi, np.maximum(M, ahead).max(axis=0))
+        W += h * magnitude_j[:, :, :n].sum(axis=0) @ growth
     if exact:
         return low, high, W
     mid, rad = (Mlo + Mhi) / 2, (Mhi - Mlo) / 2
