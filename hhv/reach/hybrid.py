@@ -316,7 +316,13 @@ def _enclosure(regions: list[Zonotope], normals: list[np.ndarray], rows: list
         bases.append(Q)
     best = None
     for Q in bases:
-        both = np.max(supports(np.vstack([Q.T, -Q.T]), regions), axis=0)
+        if Q is bases[0]:                 # the axes: each region's interval hull
+            centres = np.array([z.c for z in regions])
+            radii = np.array([np.abs(z.G).sum(axis=1) for z in regions])
+            both = np.concatenate([(centres + radii).max(axis=0),
+                                   (radii - centres).max(axis=0)])
+        else:
+            both = np.max(supports(np.vstack([Q.T, -Q.T]), regions), axis=0)
         high, low = both[:n], -both[n:]
         reach = float(np.max(np.abs(both)))
         for a, b in rows:
