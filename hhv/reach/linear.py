@@ -698,6 +698,10 @@ def reduce_members(zonotopes: list[Zonotope], M: np.ndarray | None = None,
     return blocks
 
 
+MEMBER_BATCH = 256
+"""Members of a :class:`UnionFlowpipe` whose supports are computed as one array."""
+
+
 class UnionFlowpipe:
     """Support functions of the flowpipe from a union of zonotopes, LGG09 per member.
 
@@ -747,17 +751,20 @@ class UnionFlowpipe:
             self.flows.append(np.linalg.matrix_power(disc.Phi, count) @ self.flows[-1])
 
     def _members(self, directions: np.ndarray) -> np.ndarray:
-        """max_i rho(d, Z_i) for each row d. A member whose interval hull's support is
-        below the support of the member where that is largest cannot be the largest,
-        and is skipped."""
-        out = np.empty(directions.shape[0])
+        """max_i rho(d, Z_i) for each row d. For each row, the member whose interval
+        hull's support is largest gives a lower bound (its own support); a member whose
+        hull's support is at most that bound for every row cannot raise any maximum, and
+        is skipped. The others are evaluated together, in blocks of MEMBER_BATCH."""
         hulls = directions @ self.centres.T + np.abs(directions) @ self.radii.T   # rows x K
-        for row, (d, top) in enumerate(zip(directions, hulls.argmax(axis=1))):
-            least = self.centres[top] @ d + np.abs(d @ self.G[top]).sum()
-            keep = np.flatnonzero(hulls[row] > least)
-            out[row] = least if not keep.size else max(least, float(
-                (self.centres[keep] @ d
-                 + np.abs(np.einsum("n,knm->km", d, self.G[keep])).sum(axis=1)).max()))
+        top = hulls.argmax(axis=1)
+        out = (np.einsum("rn,rn->r", directions, self.centres[top])
+               + np.abs(np.einsum("rn,rnm->rm", directions, self.G[top])).sum(axis=1))
+        candidates = np.flatnonzero((hulls > out[:, None]).any(axis=0))
+        for i in range(0, candidates.size, MEMBER_BATCH):
+            chosen = candidates[i:i + MEMBER_BATCH]
+            values = (self.centres[chosen] @ directions.T                      # chosen x rows
+                      + np.abs(np.matmul(directions, self.G[chosen])).sum(axis=2))
+            out = np.maximum(out, values.max(axis=0))
         return out
 
     def _inputs_before(self, part: int, directions: np.ndarray) -> np.ndarray:

@@ -249,3 +249,21 @@ def test_the_union_flowpipe_holds_each_members_trajectory_in_dense_time():
             times = np.linspace(spans[k], spans[k + 1], 41)
             true = max(float((d @ expm(FOCUS * t) @ points.T).max()) for t in times)
             assert true - 1e-9 <= bounds[k] <= true + 0.05 * np.abs(d).sum()
+
+
+def test_the_union_flowpipes_largest_member_support_is_the_brute_force_maximum():
+    """The members skipped by the hull test never hold the maximum: over random
+    members of two shapes (two blocks) and many directions, the union's value is the
+    largest support of any member, computed member by member."""
+    from hhv.reach.linear import UnionFlowpipe, reduce_members
+
+    rng = np.random.default_rng(11)
+    n = 4
+    members = [Zonotope(rng.normal(size=n) * rng.uniform(0.1, 5),
+                        rng.normal(size=(n, int(rng.choice([3, 7])))) * rng.uniform(0, 2))
+               for _ in range(700)]
+    union = UnionFlowpipe(reduce_members(members), [])
+    D = rng.normal(size=(60, n))
+    brute = np.array([[float(c @ d + np.abs(d @ G).sum()) for d in D]
+                      for block in reduce_members(members) for c, G in zip(*block)]).max(axis=0)
+    assert np.allclose(union._members(D), brute, rtol=1e-13, atol=1e-13)
