@@ -250,8 +250,10 @@ def intersect_each(zonotopes: list[Zonotope], H: np.ndarray, b: np.ndarray
         narrowed = np.flatnonzero(crossing.any(axis=1) & ~empty)
         middle = (low[narrowed] + high[narrowed]) / 2
         radius = (high[narrowed] - low[narrowed]) / 2
-        centres = c[narrowed] + np.matmul(G[narrowed], middle[:, :, None])[:, :, 0]
-        generators = G[narrowed] * radius[:, None, :]
+        # G is this function's own copy: where every member is narrowed, scale it in place
+        generators = G if narrowed.size == G.shape[0] else G[narrowed]
+        centres = c[narrowed] + np.matmul(generators, middle[:, :, None])[:, :, 0]
+        generators *= radius[:, None, :]
         for j, k in enumerate(narrowed):
             found[members[k]] = Zonotope.trusted(centres[j], generators[j])
         for k in np.flatnonzero(empty):
