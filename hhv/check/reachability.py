@@ -70,6 +70,16 @@ class _Unsupported(Exception):
     """The system is outside what this analysis handles; the message says why."""
 
 
+class _Undecided(_Unsupported):
+    """The analysis handles the system but its computation cannot decide (the sets
+    overflow, a step's error cannot be bounded, there is no run); the message says why."""
+
+
+def _why(reason: _Unsupported) -> str:
+    """The reason, as the message of an unknown verdict."""
+    return str(reason) if isinstance(reason, _Undecided) else f"not supported here: {reason}"
+
+
 def _result(model, prop, verdict, start, message, margin=None, certificate=None,
             witness=None, method=METHOD) -> Result:
     method += " (small-angle model)" if prop.linearised else ""
@@ -599,9 +609,9 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
             probe = reach_hybrid(linears, edges, initial, horizon, step,
                                  max_jumps=MAX_JUMPS)
     except DiscretisationError as reason:
-        raise _Unsupported(f"the flowpipe at a step of {step:g} s: {reason}") from None
+        raise _Undecided(f"the flowpipe at a step of {step:g} s: {reason}") from None
     except NotFinite:
-        raise _Unsupported(f"the reachable sets overflow floating point within the horizon "
+        raise _Undecided(f"the reachable sets overflow floating point within the horizon "
                            f"of {horizon:g} s (the flow grows without bound there): a "
                            "shorter horizon") from None
     analysis = _Analysis(modes, edges, initial, horizon, step, probe, starts)
@@ -638,7 +648,7 @@ def _check_runs(product) -> None:
     every property would hold vacuously. (A run that ends where time cannot pass,
     Product.dead_ends, is the runner's to weigh: :func:`hhv.check.runner.covering`.)"""
     if not product.initial:
-        raise _Unsupported(NO_RUN)
+        raise _Undecided(NO_RUN)
 
 
 def _atoms(predicate) -> list:
@@ -734,7 +744,7 @@ def _prepared(model: Model, prop: Property, start: float, read):
         analysis = _reach(model, linear, prop.horizon, step, prop.linearised)
         return linear, analysis, step, read(prop, linear, analysis.by_name)
     except _Unsupported as reason:
-        return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}")
+        return _result(model, prop, Verdict.UNKNOWN, start, _why(reason))
 
 
 def _layout(linear: "_Linearised") -> dict:
@@ -1225,7 +1235,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
         regions = _regions(prop, linear, {_mode_name(m): _Parts(m) for m in product.modes},
                            whole_modes=True)
     except _Unsupported as reason:
-        return _result(model, prop, Verdict.UNKNOWN, start, f"not supported here: {reason}",
+        return _result(model, prop, Verdict.UNKNOWN, start, _why(reason),
                        method=LIVENESS)
     if regions is None:
         return _result(model, prop, Verdict.UNKNOWN, start, "this analysis handles a goal "
@@ -1298,7 +1308,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
     try:
         why = _liveness(model, prop, linear, product, regions, mode_of)
     except _Unsupported as reason:
-        why = f"not supported here: {reason}"
+        why = _why(reason)
     if why is None:
         return _result(model, prop, Verdict.PROVED, start, f"every run enters it by t = {T:g} "
                        "s: the reachable sets leave every mode outside it by then, each "

@@ -439,6 +439,7 @@ property p on S: always P.x < 10 with { horizon = 2 [s]; step = 1 [s]; };
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN, result.message
     assert "overflow floating point" in result.message
+    assert "not supported" not in result.message     # the analysis applies; it cannot decide
 
 
 def test_an_equality_is_never_proved_from_one_side(tmp_path):
