@@ -130,15 +130,14 @@ def check_paths(paths: list[str], import_root: Path | None = None, jobs: int = 1
     found: dict[tuple[int, int], Result] = {}
     workers = min(jobs, len(tasks))
     if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
-        global _LOADED
-        _LOADED = loaded
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
+        # forked, the workers receive the models without pickling (initargs)
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_receive, initargs=(loaded,))
         try:
             for (_shared, f, chosen), results in zip(tasks, pool.map(_run, tasks)):
                 found.update({(f, i): r for i, r in zip(chosen, results)})
         finally:
             pool.shutdown(cancel_futures=True)
-            _LOADED = []
     else:
         for _shared, f, chosen in tasks:
             found.update({(f, i): r for i, r in zip(chosen, _check(loaded[f], chosen))})
@@ -169,7 +168,12 @@ def _tasks(model: Model) -> list[tuple[bool, list[int]]]:
 
 
 _LOADED: list = []
-"""The loaded models, for the forked processes of :func:`check_paths`."""
+"""In a worker process of :func:`check_paths`: the loaded models (set by _receive)."""
+
+
+def _receive(loaded: list) -> None:
+    global _LOADED
+    _LOADED = loaded
 
 
 def _run(task: tuple[bool, int, list[int]]) -> list[Result]:
