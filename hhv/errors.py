@@ -92,6 +92,9 @@ class SpecError(HHVError, ValueError):
         first = self.diagnostics[0]
         super().__init__(f"{_location(first.span)}: {first.message}")
 
+    def __reduce__(self):        # picklable (a worker process of hhv check -j passes it on)
+        return SpecError, (self.diagnostics,)
+
 
 class UsageError(HHVError, ValueError):
     """The command line asks for something that cannot be done."""

@@ -214,3 +214,36 @@ def test_jobs_must_be_a_positive_number(jobs, tmp_path):
     out = run("check", "-j", jobs, tmp_path)
     assert out.returncode == 2 and "--jobs" in out.stderr and "at least 1" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_an_exception_in_a_worker_reaches_the_caller_as_in_one_process(tmp_path, monkeypatch):
+    """Under -j the analyses run in forked workers: an invalid spec met inside one
+    (SpecError, with its diagnostics) and an exception that cannot be pickled both reach
+    check_paths' caller, as they do in one process, instead of breaking the pool."""
+    from hhv.check import runner
+    from hhv.errors import SpecError
+    from hhv.model.property import PropertyKind
+
+    (tmp_path / "room.hhv").write_text(JOBS_SPEC)
+    broken = tmp_path / "sub" / "broken.hhv"
+    broken.parent.mkdir()
+    broken.write_text("automaton {\n")
+
+    class TwoArguments(Exception):
+        def __init__(self, a, b):
+            super().__init__(f"{a}/{b}")
+
+    def invalid(_model, _prop):
+        from hhv.lang.loader import load
+        load(broken)
+
+    def unpicklable(_model, _prop):
+        raise TwoArguments(1, 2)
+
+    monkeypatch.setitem(runner.ANALYSES, PropertyKind.CTL, invalid)
+    with pytest.raises(SpecError) as caught:
+        runner.check_paths([str(tmp_path / "room.hhv")], jobs=2)
+    assert caught.value.diagnostics and "broken.hhv" in str(caught.value)
+    monkeypatch.setitem(runner.ANALYSES, PropertyKind.CTL, unpicklable)
+    with pytest.raises(runner.WorkerError, match="TwoArguments: 1/2"):
+        runner.check_paths([str(tmp_path / "room.hhv")], jobs=2)

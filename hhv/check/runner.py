@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
@@ -176,9 +177,21 @@ def _receive(loaded: list) -> None:
     _LOADED = loaded
 
 
+class WorkerError(Exception):
+    """An exception of a worker process of :func:`check_paths` that cannot be passed to
+    this process as it is (pickled); the message is its type and text."""
+
+
 def _run(task: tuple[bool, int, list[int]]) -> list[Result]:
     _shared, f, chosen = task
-    return _check(_LOADED[f], chosen)
+    try:
+        return _check(_LOADED[f], chosen)
+    except Exception as error:
+        try:
+            pickle.loads(pickle.dumps(error))
+        except Exception:       # noqa: BLE001 - any failure to pass it on
+            raise WorkerError(f"{type(error).__name__}: {error}") from None
+        raise
 
 
 def usable_cpus() -> int:
