@@ -60,6 +60,20 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     assert json.loads(target.read_text())["summary"]["unknown"] == 2
 
 
+def test_an_output_file_gets_the_mode_of_any_new_file(specs_dir, tmp_path):
+    """-o writes through a temporary file (never half a file), whose mode mkstemp makes
+    0600; the report gets 0666 less the umask, as a file opened for writing would."""
+    import os
+    import stat
+
+    umask = os.umask(0)
+    os.umask(umask)
+    target = tmp_path / "model.json"
+    assert run("show", "--format", "json", "-o", target, specs_dir / "plant.hhv").returncode == 0
+    assert stat.S_IMODE(target.stat().st_mode) == 0o666 & ~umask
+    assert [p.name for p in tmp_path.iterdir()] == ["model.json"]
+
+
 def test_show_text_lists_the_tuple(specs_dir):
     out = run("show", specs_dir / "regulation.hhv")
     assert out.returncode == 0
