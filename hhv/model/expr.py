@@ -346,7 +346,7 @@ def _affine(expr: Expr) -> AffineForm | None:
         forms = [_affine(row[0]) for row in expr.rows]
         if any(f is None for f in forms):
             return None
-        names = {n for f in forms for n in f.coefficients}
+        names = sorted({n for f in forms for n in f.coefficients})
         dims = {}
         for f in forms:
             for n, c in f.coefficients.items():
@@ -429,8 +429,10 @@ class AtomPolynomial:
     def is_constant(self) -> bool:
         return all(isinstance(v, np.ndarray) or not v.coefficients for v in self.terms.values())
 
-    def atoms(self) -> set[Atom]:
-        return {a for monomial in self.terms for a in monomial}
+    def atoms(self) -> list[Atom]:
+        """The distinct atoms, in their order (the same in every process, unlike a
+        set's, whose order follows the hash seed)."""
+        return sorted({a for monomial in self.terms for a in monomial})
 
     def value(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """The polynomial at the given variable values (for tests and simulation)."""
@@ -551,14 +553,14 @@ def _poly(expr: Expr) -> AtomPolynomial | None:
         blocks = [[_poly(b) for b in row] for row in expr.rows]
         if any(b is None for row in blocks for b in row):
             return None
-        monomials = {m for row in blocks for b in row for m in b.terms}
+        monomials = sorted({m for row in blocks for b in row for m in b.terms})   # not a set: its order follows the hash seed
         if shape[1] == 1:
             parts = [row[0] for row in blocks]
             terms = {}
             for m in monomials:
                 forms = [p.terms.get(m, AffineForm({}, np.zeros((p.shape[0], 1))))
                          for p in parts]
-                names = {n for f in forms for n in f.coefficients}
+                names = sorted({n for f in forms for n in f.coefficients})
                 dims = {n: c.shape[1] for f in forms for n, c in f.coefficients.items()}
                 terms[m] = AffineForm(
                     {n: np.vstack([f.coefficient(n, dims[n]) for f in forms]) for n in names},

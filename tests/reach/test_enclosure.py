@@ -101,3 +101,37 @@ def test_the_remainder_box_contains_every_remainder(mission_product):
         assert np.all(r >= low - 1e-12) and np.all(r <= high + 1e-12)
     # and the box is not vacuous: it is small for small angles
     assert np.max(high - low) < 2.0
+
+
+_FLOW_DIGEST = """
+import hashlib, sys
+from pathlib import Path
+from hhv.check.reachability import _Linearised
+from hhv.compose.product import analysed_product
+from hhv.lang.loader import load
+model = load(Path(sys.argv[1]))
+prop = next(p for p in model.own_properties() if p.name == "attitude")
+linear = _Linearised(model, prop)
+digest = hashlib.sha256()
+for mode in analysed_product(linear.system).modes:
+    A, U, enclosure = linear.flow(mode)
+    for array in (A, U.c, U.G) + (() if enclosure is None else
+                                  (enclosure._terms, enclosure._argument, enclosure._offset)):
+        digest.update(array.tobytes())
+print(digest.hexdigest())
+"""
+
+
+def test_the_flows_do_not_depend_on_the_hash_seed(specs_dir):
+    """Two processes with different string hashes build the same flows, bit for bit
+    (the order of a set once decided the order of the atoms and monomials, so reports
+    differed in the last digits from run to run)."""
+    import os
+    import subprocess
+    import sys
+
+    digests = {subprocess.run([sys.executable, "-c", _FLOW_DIGEST, str(specs_dir / "mission.hhv")],
+                              capture_output=True, text=True, check=True, timeout=600,
+                              env={**os.environ, "PYTHONHASHSEED": seed}).stdout
+               for seed in ("1", "2", "3")}
+    assert len(digests) == 1
