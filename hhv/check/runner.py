@@ -153,10 +153,11 @@ def check_paths(paths: list[str], import_root: Path | None = None, jobs: int = 1
 
 def _tasks(model: Model) -> list[tuple[bool, list[int]]]:
     """The model's properties (indices in own_properties) in groups, each checked in one
-    process, and whether the group's properties share a reachability run: the `always`
-    and `never` properties of one system, horizon, step and model (the spec's or the
-    small-angle one) read one run (:func:`hhv.check.reachability._reach` keeps it), so
-    they go together; every other property alone."""
+    process, and whether the group's properties share a reachability run: the
+    reachability properties (`always`, `never`, `eventually`) of one system, horizon,
+    step and model (the spec's or the small-angle one) read one run
+    (:func:`hhv.check.reachability._reach` keeps it), so they go together; every other
+    property alone."""
     shared: dict[tuple, list[int]] = {}
     alone = []
     for i, prop in enumerate(model.own_properties()):

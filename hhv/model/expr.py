@@ -553,7 +553,8 @@ def _poly(expr: Expr) -> AtomPolynomial | None:
         blocks = [[_poly(b) for b in row] for row in expr.rows]
         if any(b is None for row in blocks for b in row):
             return None
-        monomials = sorted({m for row in blocks for b in row for m in b.terms})   # not a set: its order follows the hash seed
+        # sorted, not a set: a set's order follows the hash seed
+        monomials = sorted({m for row in blocks for b in row for m in b.terms})
         if shape[1] == 1:
             parts = [row[0] for row in blocks]
             terms = {}

@@ -117,9 +117,10 @@ class FlowEnclosure:
                                    for a in atoms]).reshape(-1, n)
         self._offset = np.array([self.arguments[a][1] * self.arguments[a][0].b
                                  for a in atoms])
-        self._functions = [(_POINT[name], min(i for i, a in enumerate(atoms) if a.function == name),
-                            1 + max(i for i, a in enumerate(atoms) if a.function == name))
-                           for name in sorted({a.function for a in atoms})]
+        self._functions = []         # (function, first, end): its atoms are side by side
+        for name in sorted({a.function for a in atoms}):
+            where = [i for i, a in enumerate(atoms) if a.function == name]
+            self._functions.append((_POINT[name], where[0], where[-1] + 1))
         distinct = {m: j for j, m in enumerate(dict.fromkeys(m for _o, m, _c in self.rows))}
         degree = max((len(m) for m in distinct), default=0)
         self._monomials = np.array([[index[a] for a in m] + [len(atoms)] * (degree - len(m))
