@@ -261,3 +261,28 @@ def test_an_exception_in_a_worker_reaches_the_caller_as_in_one_process(tmp_path,
     monkeypatch.setitem(runner.ANALYSES, PropertyKind.CTL, unpicklable)
     with pytest.raises(runner.WorkerError, match="TwoArguments: 1/2"):
         runner.check_paths([str(tmp_path / "room.hhv")], jobs=2)
+
+
+def test_the_default_jobs_follow_a_containers_cpu_quota(tmp_path, monkeypatch):
+    """A container started with --cpus 2 sees all the host's processors; its cgroup's
+    quota (v2 cpu.max, or v1 cfs_quota_us / cfs_period_us) caps the default -j."""
+    from hhv.check import runner
+
+    v2 = tmp_path / "v2"
+    v2.mkdir()
+    (v2 / "cpu.max").write_text("200000 100000\n")
+    assert runner.cgroup_cpu_quota(v2) == 2.0
+    (v2 / "cpu.max").write_text("max 100000\n")
+    assert runner.cgroup_cpu_quota(v2) is None
+    v1 = tmp_path / "v1" / "cpu"
+    v1.mkdir(parents=True)
+    (v1 / "cpu.cfs_period_us").write_text("100000\n")
+    (v1 / "cpu.cfs_quota_us").write_text("150000\n")
+    assert runner.cgroup_cpu_quota(v1.parent) == 1.5
+    (v1 / "cpu.cfs_quota_us").write_text("-1\n")
+    assert runner.cgroup_cpu_quota(v1.parent) is None
+    assert runner.cgroup_cpu_quota(tmp_path / "none") is None
+    monkeypatch.setattr(runner, "cgroup_cpu_quota", lambda: 1.5)
+    assert runner.usable_cpus() == 1
+    monkeypatch.setattr(runner, "cgroup_cpu_quota", lambda: None)
+    assert runner.usable_cpus() >= 1

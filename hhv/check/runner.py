@@ -6,6 +6,7 @@ Each property kind is dispatched to the analysis registered for it in
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
 import pickle
@@ -196,7 +197,34 @@ def _run(task: tuple[bool, int, list[int]]) -> list[Result]:
 
 
 def usable_cpus() -> int:
-    """The processors this process may run on."""
+    """The processors this process may run on (its affinity), fewer where its cgroup's
+    CPU quota allows fewer (a container started with --cpus sees every processor of the
+    host, and a worker per processor would multiply the memory for nothing)."""
     if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
+        count = len(os.sched_getaffinity(0))
+    else:
+        count = os.cpu_count() or 1
+    quota = cgroup_cpu_quota()
+    if quota is not None:
+        count = min(count, math.floor(quota))
+    return max(1, count)
+
+
+CGROUP = Path("/sys/fs/cgroup")
+
+
+def cgroup_cpu_quota(root: Path = CGROUP) -> float | None:
+    """The CPU quota of the cgroup at ``root``, in processors: cgroup v2's ``cpu.max``
+    ("quota period", or "max"), else v1's ``cpu/cpu.cfs_quota_us`` over
+    ``cpu.cfs_period_us`` (-1: none); None when there is none or it cannot be read."""
+    try:
+        quota, period = (root / "cpu.max").read_text(encoding="ascii").split()[:2]
+        return None if quota == "max" else int(quota) / int(period)
+    except (OSError, ValueError):
+        pass
+    try:
+        quota = int((root / "cpu" / "cpu.cfs_quota_us").read_text(encoding="ascii"))
+        period = int((root / "cpu" / "cpu.cfs_period_us").read_text(encoding="ascii"))
+    except (OSError, ValueError):
+        return None
+    return quota / period if quota > 0 and period > 0 else None
