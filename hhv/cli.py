@@ -14,14 +14,11 @@ from pathlib import Path
 
 import hhv._blas  # noqa: F401  (first: it sets the BLAS threads before numpy loads)
 from hhv import __version__
-from hhv.check import check_paths
-from hhv.check.runner import usable_cpus
 from hhv.check.verdict import EXIT_INTERNAL, EXIT_INVALID
-from hhv.compose.export import product_dot, product_json
-from hhv.compose.product import compose, full_product
 from hhv.errors import SpecError, UsageError, render
-from hhv.lang.loader import load
-from hhv.report import dumps, model_json, model_text, report_json, report_text
+
+# Each command imports what it needs when it runs (the checker pulls in most of scipy):
+# `hhv --help` and a usage error answer at once.
 
 
 class _Parser(argparse.ArgumentParser):
@@ -117,6 +114,9 @@ def _print_diagnostics(diagnostics) -> None:
 
 
 def _show(args) -> int:
+    from hhv.lang.loader import load
+    from hhv.report import dumps, model_json, model_text
+
     model = load(args.file, import_root=args.import_root)
     text = dumps(model_json(model)) if args.format == "json" else model_text(model)
     _write(text, args.output)
@@ -124,6 +124,11 @@ def _show(args) -> int:
 
 
 def _compose(args) -> int:
+    from hhv.compose.export import product_dot, product_json
+    from hhv.compose.product import compose, full_product
+    from hhv.lang.loader import load
+    from hhv.report import dumps
+
     model = load(args.file, import_root=args.import_root)
     system = _pick_system(model, args.system)
     if args.no_prune:
@@ -160,6 +165,9 @@ def _pick_system(model, name: str | None):
 
 
 def _check(args) -> int:
+    from hhv.check.runner import check_paths, usable_cpus
+    from hhv.report import dumps, report_json, report_text
+
     root = Path(args.import_root) if args.import_root else None
     report = check_paths(args.paths, import_root=root,
                          jobs=usable_cpus() if args.jobs is None else args.jobs)

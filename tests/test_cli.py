@@ -286,3 +286,24 @@ def test_the_default_jobs_follow_a_containers_cpu_quota(tmp_path, monkeypatch):
     assert runner.usable_cpus() == 1
     monkeypatch.setattr(runner, "cgroup_cpu_quota", lambda: None)
     assert runner.usable_cpus() >= 1
+
+
+def test_help_and_show_do_not_load_the_checker(specs_dir):
+    """`hhv --help` answers without the analyses: each command imports what it needs
+    (the checker pulls in scipy's optimisers and integrators, about 2 s here)."""
+    probe = ("import sys\n"
+             "from hhv.cli import main\n"
+             "try:\n"
+             "    main(['--help'])\n"
+             "except SystemExit:\n"
+             "    pass\n"
+             "assert main(['show', sys.argv[1]]) == 0\n"
+             "loaded = [m for m in ('hhv.check.runner', 'scipy.optimize', 'scipy.integrate')\n"
+             "          if m in sys.modules]\n"
+             "print('loaded:', loaded, file=sys.stderr)\n")
+    spec = specs_dir / "regulation.hhv"
+    done = subprocess.run([sys.executable, "-c", probe, spec], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "loaded: []" in done.stderr
+    from hhv.check import check_paths, collect_spec_files   # the package's names still work
+    assert callable(check_paths) and callable(collect_spec_files)

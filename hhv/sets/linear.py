@@ -27,7 +27,6 @@ from enum import Enum
 from fractions import Fraction
 
 import numpy as np
-from scipy.optimize import linprog
 
 
 class Emptiness(str, Enum):
@@ -98,6 +97,7 @@ class LinearSystem:
         A_ub = np.hstack([A, np.ones((A.shape[0], 1))]) if A.shape[0] else None
         A_eq = np.hstack([self.E, np.zeros((self.E.shape[0], 1))]) if self.E.shape[0] else None
         bounds = [(None, None)] * n + [(None, 1.0)]
+        from scipy.optimize import linprog   # here: `hhv show` needs no LP (hhv/cli.py)
         result = linprog(objective, A_ub=A_ub, b_ub=b if A.shape[0] else None,
                          A_eq=A_eq, b_eq=self.f if self.E.shape[0] else None,
                          bounds=bounds, method="highs")
@@ -139,6 +139,7 @@ class LinearSystem:
         A_eq = np.hstack([self.A.T, self.E.T])
         normalise = np.zeros((1, m + p))
         normalise[0, strict] = 1.0
+        from scipy.optimize import linprog
         result = linprog(np.zeros(m + p),
                          A_ub=np.concatenate([self.b, self.f])[None, :], b_ub=[0.0],
                          A_eq=np.vstack([A_eq, normalise]),
