@@ -11,7 +11,9 @@ the product grows like 3^k.
 Prints, per k: components, the full product size |V_1| x ... x |V_n|, the
 product modes visited (transient ones included), the modes and edges left
 after collapsing, the LPs solved, the wall-clock time of the composition
-(best of --repeat) and product modes visited per second.
+(best of --repeat), product modes visited per second, and the time of the
+collapse that `hhv compose` runs after it (the time-lock checks of each edge
+into a transient mode; best of --repeat, each on a freshly loaded model).
 
     python benchmarks/bench_compose.py [--max-k 8] [--repeat 3]
 """
@@ -89,20 +91,25 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     print(f"{'k':>2s} {'components':>10s} {'full product':>14s} {'visited':>9s} "
-          f"{'collapsed':>9s} {'edges':>8s} {'LPs':>5s} {'time (s)':>9s} {'modes/s':>9s}")
+          f"{'collapsed':>9s} {'edges':>8s} {'LPs':>5s} {'build (s)':>9s} {'modes/s':>9s} "
+          f"{'collapse (s)':>12s}", flush=True)
     with tempfile.TemporaryDirectory() as scratch:
         for k in range(1, args.max_k + 1):
-            system = load(write_specs(Path(scratch), k)).system("Team")
-            best, product = float("inf"), None
+            main_file = write_specs(Path(scratch), k)
+            build, collapse, product, collapsed = float("inf"), float("inf"), None, None
             for _ in range(args.repeat):
+                # a fresh model each time: the collapse keeps its decisions per system
+                system = load(main_file).system("Team")
                 start = time.perf_counter()
                 product = Composer(system, explain=False).build()
-                best = min(best, time.perf_counter() - start)
-            collapsed = product.collapsed()
+                build = min(build, time.perf_counter() - start)
+                start = time.perf_counter()
+                collapsed = product.collapsed()
+                collapse = min(collapse, time.perf_counter() - start)
             print(f"{k:2d} {len(system.components):10d} {full_product_size(system):14.3g} "
                   f"{len(product.modes):9d} {len(collapsed.modes):9d} "
-                  f"{len(collapsed.edges):8d} {product.lp_solved:5d} {best:9.3f} "
-                  f"{len(product.modes) / best:9.0f}")
+                  f"{len(collapsed.edges):8d} {product.lp_solved:5d} {build:9.3f} "
+                  f"{len(product.modes) / build:9.0f} {collapse:12.3f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -243,12 +243,56 @@ class _Context:
                 for d in a.disturbances:
                     variables[f"{a.name}.{d.name}"] = d.dim
             self.cluster_variables.append(variables)
+        # the invariants' conditions on external inputs, the only ones _external_values
+        # weighs: (component, {mode: conditions}) for the components that have any
+        self.external_invariant: list[tuple[int, dict[str, tuple[DiscreteCondition, ...]]]] = []
+        for i, a in enumerate(self.automata):
+            table = {name: conditions for name, mode in a.modes.items()
+                     if (conditions := tuple(c for c in mode.invariant.discrete
+                                             if not self.is_internal(i, c.port)))}
+            if table:
+                self.external_invariant.append((i, table))
+        self._invariant_rows: dict[tuple, _Rows] = {}
+        self.enabled_after: dict[tuple, bool] = {}   # enabled_after's decisions
+        # the qualified states that each component's expressions can read once qualified:
+        # its own, and through each connected signal input its driver's, transitively
+        drivers = nx.DiGraph()
+        drivers.add_nodes_from(range(len(self.automata)))
+        drivers.add_edges_from((self.index[target], source)
+                               for (target, _port), (source, _out) in self.signal_driver.items())
+        self.reads: list[frozenset[str]] = [
+            frozenset(f"{self.names[j]}.{s.name}" for j in nx.descendants(drivers, i) | {i}
+                      for s in self.automata[j].states)
+            for i in range(len(self.automata))]
+        # each component's cluster, with itself in it (itemgetter of one index gives a
+        # value, not a tuple: the key stays unique per component all the same)
+        self._cluster_members = [self.clusters[self.cluster_of[i]]
+                                 for i in range(len(self.automata))]
 
-    def all_variables(self) -> dict[str, int]:
+    @functools.cached_property
+    def _variables(self) -> dict[str, int]:
         variables: dict[str, int] = {}
         for cluster in self.cluster_variables:
             variables.update(cluster)
         return variables
+
+    def all_variables(self) -> dict[str, int]:
+        """Every variable of the product, qualified, with its dimension (a fresh dict)."""
+        return dict(self._variables)
+
+    def invariant_rows(self, i: int, mode: ModeTuple) -> "_Rows":
+        """The rows of component i's invariant in product mode ``mode`` over
+        :meth:`all_variables`, read with no reset. They depend only on the modes of i's
+        cluster (its inputs are its drivers' outputs), so they are derived once per
+        combination of those (the time-lock checks read them for every edge)."""
+        key = (i, operator.itemgetter(*self._cluster_members[i])(mode))
+        rows = self._invariant_rows.get(key)
+        if rows is None:
+            rows = _Rows(self.all_variables())
+            for atom in self.automata[i].modes[mode[i]].invariant.atoms:
+                rows.add(atom, lambda e: self.qualified(i, e, mode))
+            self._invariant_rows[key] = rows
+        return rows
 
     def received(self, i: int, port: str, mode: ModeTuple) -> str | None:
         """The value input ``port`` of component i holds in product mode ``mode``."""
@@ -274,13 +318,19 @@ class _Context:
 
         return substitute(expr, replace)
 
-    def reset_map(self, moves: Iterable[Move], mode: ModeTuple) -> Callable[[Var], Expr | None]:
-        """Qualified state name -> its value after the moves' resets (read in ``mode``)."""
+    def reset_images(self, moves: Iterable[Move], mode: ModeTuple) -> dict[str, Expr]:
+        """Qualified name of each state the moves reset -> its value after the resets
+        (read in ``mode``)."""
         images: dict[str, Expr] = {}
         for move in moves:
             i = self.index[move.component]
             for state, value in move.edge.reset.items():
                 images[f"{move.component}.{state}"] = self.qualified(i, value, mode)
+        return images
+
+    def reset_map(self, moves: Iterable[Move], mode: ModeTuple) -> Callable[[Var], Expr | None]:
+        """:meth:`reset_images` as a substitution (None: a state the moves keep)."""
+        images = self.reset_images(moves, mode)
 
         def replace(var: Var) -> Expr | None:
             return images.get(var.name)
@@ -319,8 +369,8 @@ def _external_values(context: _Context, moves: Iterable[Move],
         if not all(need(i, c) for c in move.edge.conditions):
             return None
     for mode in modes:
-        for i, a in enumerate(context.automata):
-            if not all(need(i, c) for c in a.modes[mode[i]].invariant.discrete):
+        for i, table in context.external_invariant:
+            if not all(need(i, c) for c in table.get(mode[i], ())):
                 return None
     return allowed
 
@@ -371,6 +421,12 @@ class _Rows:
                 else:
                     self.rows.append((a, bound.high[k] - c, False))
                     self.rows.append((-a, c - bound.low[k], False))
+
+    def extend(self, other: "_Rows") -> None:
+        """Add the rows, equalities and undecided atoms of ``other`` (same variables)."""
+        self.rows += other.rows
+        self.equalities += other.equalities
+        self.undecided += other.undecided
 
     def system(self) -> LinearSystem:
         return LinearSystem.of(sum(self.variables.values()), self.rows, self.equalities)
@@ -874,7 +930,7 @@ def _collapse(product: Product) -> Product:
                              "invariants lets the check pass)")
     initial: list[ModeTuple] = []
     initial_chains: dict[ModeTuple, list[tuple[ModeTuple, tuple[ProductEdge, ...]]]] = {}
-    context = _Context(product.system)
+    context = _context(product.system)
     for mode in product.initial:
         found = [(mode, ())] if product.modes[mode] is None else reach[mode]
         for target, chain in found:
@@ -925,7 +981,7 @@ def _inputs_throughout(product: Product, moves, entered: list[ModeTuple], chain)
     have on entering it: those that ``moves`` (the entry's, none at time 0) and the
     invariants of ``entered`` (the entry's source and the transient mode; at time 0,
     the initial mode) allow? An input they leave free may have any value, or none."""
-    context = _Context(product.system)
+    context = _context(product.system)
     domain = _external_values(context, moves, entered)
     if domain is None:
         return False
@@ -953,7 +1009,8 @@ def _dead_ends(product: Product, graph: nx.MultiDiGraph, transient: list) -> lis
     entered = set(product.initial) & set(transient)
     entered |= {e.target for e in product.edges
                 if product.modes[e.source] is None and product.modes[e.target] is not None}
-    zero_time = graph.subgraph(transient)
+    # a copy, not a view: a view filters every adjacency again in each traversal
+    zero_time = nx.DiGraph(graph.subgraph(transient))
     reachable = set(entered)
     for m in entered:
         reachable |= nx.descendants(zero_time, m)
@@ -977,7 +1034,7 @@ def full_product(system: System) -> Product:
     if size > MAX_FULL_PRODUCT:
         raise UsageError(f"the full product of '{system.name}' has {size} modes, more than "
                          f"{MAX_FULL_PRODUCT}; compose without --no-prune")
-    context = _Context(system)
+    context = _context(system)
     per_mode = []
     for i, a in enumerate(system.components):
         table = {}
@@ -1014,7 +1071,7 @@ def _statically_urgent(context: _Context, i: int, edge: Edge) -> bool:
 def composed_flows(system: System, mode: ModeTuple) -> dict[str, Expr]:
     """f(v, x, u) of Def. 3.2 in product mode ``mode``: each qualified state vector's
     flow, with every connected input replaced by its driver's output map."""
-    context = _Context(system)
+    context = _context(system)
     flows: dict[str, Expr] = {}
     for i, a in enumerate(system.components):
         for state, flow in a.modes[mode[i]].flows.items():
@@ -1036,7 +1093,7 @@ def _is_zero(flow: Expr) -> bool:
 
 def composed_invariant(system: System, mode: ModeTuple) -> list[tuple[str, Atom, Expr, Expr]]:
     """Inv of Def. 3.2 in ``mode``: (component, atom, lhs, rhs) with inputs replaced."""
-    context = _Context(system)
+    context = _context(system)
     found = []
     for i, a in enumerate(system.components):
         for atom in a.modes[mode[i]].invariant.continuous:
@@ -1058,7 +1115,8 @@ def initial_conditions(system: System, mode: ModeTuple) -> list[tuple]:
 
 def _path_rows(system: System, initial: ModeTuple, conditions: tuple | None,
                edges: Iterable[ProductEdge], entry: int = 0,
-               held: set[str] | None = None) -> tuple[_Rows, _Rows]:
+               held: set[str] | None = None,
+               clusters: set[int] | None = None) -> tuple[_Rows, _Rows]:
     """The constraints of starting in ``initial`` from the combination ``conditions``
     of :func:`initial_conditions` (None: from any state of its invariant) and taking
     ``edges`` at once.
@@ -1067,12 +1125,18 @@ def _path_rows(system: System, initial: ModeTuple, conditions: tuple | None,
     that part of Init (of the qualified states in ``held`` only, if given), the
     initial mode's invariant, the disturbance bounds and the constraints of the
     first ``entry`` steps; path is every guard and every target invariant of the
-    later steps, each read after the resets before it.
+    later steps, each read after the resets before it. ``clusters``: only the
+    components of these clusters (:class:`_Context`) are read (None: all).
     """
-    context = _Context(system)
+    context = _context(system)
     variables = context.all_variables()
     domain, path = _Rows(variables), _Rows(variables)
-    for i, a in enumerate(system.components):
+    seen: set[int] = set()      # the invariant blocks read so far (context.invariant_rows)
+    read = [i for i in range(len(system.components))
+            if clusters is None or context.cluster_of[i] in clusters]
+    for i in read:
+        a = system.components[i]
+
         def here(e: Expr, i=i) -> Expr:
             return context.qualified(i, e, initial)
 
@@ -1084,8 +1148,9 @@ def _path_rows(system: System, initial: ModeTuple, conditions: tuple | None,
             var = Var((s.dim, 1), None, state, VarKind.STATE, s.dim)
             domain.add(SetMembership(var, bound, f"{a.name}.{state} in Init", condition.span),
                        here)
-        for atom in a.modes[initial[i]].invariant.atoms:
-            domain.add(atom, here)
+        block = context.invariant_rows(i, initial)
+        domain.extend(block)
+        seen.add(id(block))
         for d in a.disturbances:
             var = Var((d.dim, 1), None, d.name, VarKind.DISTURBANCE, d.dim)
             domain.add(SetMembership(var, d.bound, f"{a.name}.{d.name} in its bound", d.span),
@@ -1100,17 +1165,39 @@ def _path_rows(system: System, initial: ModeTuple, conditions: tuple | None,
             for atom in move.edge.guard.atoms:
                 rows.add(atom, lambda e, i=i, m=step.source, r=before: substitute(
                     context.qualified(i, e, m), r))
-        after = context.reset_map(step.moves, step.source)
-        for name, dim in variables.items():
-            image = after(Var((dim, 1), None, name, VarKind.STATE, dim))
-            if image is not None:
-                now[name] = substitute(image, before)
+        for name, image in context.reset_images(step.moves, step.source).items():
+            now[name] = substitute(image, before)
         current = _lookup(dict(now))
-        for i, a in enumerate(system.components):
+        for i in read:
+            a = system.components[i]
+            if context.reads[i].isdisjoint(now):       # nothing to substitute: read once
+                block = context.invariant_rows(i, step.target)
+                if id(block) not in seen or block.equalities or block.undecided:
+                    rows.extend(block)      # a block read before adds only the same rows
+                    seen.add(id(block))
+                continue
             for atom in a.modes[step.target[i]].invariant.atoms:
                 rows.add(atom, lambda e, i=i, m=step.target, r=current: substitute(
                     context.qualified(i, e, m), r))
     return domain, path
+
+
+_CONTEXTS: dict[int, tuple[System, _Context]] = {}
+CONTEXTS_KEPT = 8
+"""Systems whose :class:`_Context` (with its cached rows and decisions) is kept."""
+
+
+def _context(system: System) -> _Context:
+    """The :class:`_Context` of ``system``, built once while it is among the
+    CONTEXTS_KEPT systems asked for last (an entry keeps its system, so the id is not
+    reused while it is cached)."""
+    entry = _CONTEXTS.pop(id(system), None)
+    if entry is None or entry[0] is not system:
+        entry = (system, _Context(system))
+    _CONTEXTS[id(system)] = entry                 # the most recent last
+    while len(_CONTEXTS) > CONTEXTS_KEPT:
+        del _CONTEXTS[next(iter(_CONTEXTS))]
+    return entry[1]
 
 
 def _lookup(images: dict[str, Expr]) -> Callable[[Var], Expr | None]:
@@ -1160,9 +1247,22 @@ def enabled_throughout_init(system: System, initial: ModeTuple,
     invariant on the way of some alternative, as :func:`_covered` decides. Init is a
     union (:func:`initial_conditions`): every part must pass.
     """
-    return all(_covered([_path_rows(system, initial, conditions, edges)
+    clusters = _moved_clusters(system, alternatives)
+    return all(_covered([_path_rows(system, initial, conditions, edges, clusters=clusters)
                          for edges in alternatives])
                for conditions in initial_conditions(system, initial))
+
+
+def _moved_clusters(system: System, paths: list[list[ProductEdge]]) -> set[int]:
+    """The clusters (:class:`_Context`) of the components that some step of ``paths``
+    moves. The constraints of every other cluster are the same before and after the
+    paths (no state of theirs is reset and no input of theirs changes), and they share
+    no variable with the rest, so the coverage checks leave them out: that only
+    enlarges the domain, on which each path must then still be enabled."""
+    context = _context(system)
+    return {context.cluster_of[context.index[move.component]]
+            for path in paths for edge in path for step in edge.chain or (edge,)
+            for move in step.moves}
 
 
 def enabled_after(system: System, entry: ProductEdge,
@@ -1180,13 +1280,26 @@ def enabled_after(system: System, entry: ProductEdge,
     value, so Init's constraints on those states are added (for each part of Init).
     """
     paths = [[entry, *chain] for chain in chains]
+    clusters = _moved_clusters(system, paths)
     if not only_at_start:
-        return _covered([_path_rows(system, entry.source, None, steps, entry=1)
-                         for steps in paths])
+        # The rows read depend only on the moved clusters' modes and on the moves, the
+        # same for every combination of the other components' modes: decided once.
+        context = _context(system)
+        read = [i for i in range(len(system.components)) if context.cluster_of[i] in clusters]
+        local = operator.itemgetter(*read)
+        key = tuple(tuple((local(step.source), local(step.target), step.moves)
+                          for edge in steps for step in edge.chain or (edge,))
+                    for steps in paths)
+        found = context.enabled_after.get(key)
+        if found is None:
+            found = context.enabled_after[key] = _covered(
+                [_path_rows(system, entry.source, None, steps, entry=1, clusters=clusters)
+                 for steps in paths])
+        return found
     held = {name for name, flow in composed_flows(system, entry.source).items()
             if _is_zero(flow)}
     return all(_covered([_path_rows(system, entry.source, conditions, steps, entry=1,
-                                    held=held) for steps in paths])
+                                    held=held, clusters=clusters) for steps in paths])
                for conditions in initial_conditions(system, entry.source))
 
 
@@ -1207,13 +1320,14 @@ def _covered(pairs: list[tuple[_Rows, _Rows]]) -> bool:
         return False
     domain = pairs[0][0]
     usable = [path for _domain, path in pairs if not path.undecided and not path.equalities]
-    if any(_implied(domain, path) for path in usable):
+    known = _Known(domain)
+    if any(_implied(domain, path, known) for path in usable):
         return True
     if len(usable) < 2:
         return False
-    base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
+    base = known.base
     broken = [[row for row in path.rows if not _implied(domain, _Rows(
-        domain.variables, [row]))] for path in usable]
+        domain.variables, [row]), known)] for path in usable]
     if np.prod([len(rows) for rows in broken], dtype=float) > COVER_CHOICES:
         return False
     for choice in itertools.product(*broken):
@@ -1226,23 +1340,21 @@ def _covered(pairs: list[tuple[_Rows, _Rows]]) -> bool:
     return True
 
 
-def _implied(domain: _Rows, path: _Rows) -> bool:
+def _implied(domain: _Rows, path: _Rows, known: "_Known | None" = None) -> bool:
     """Does every row of ``path`` hold on the whole of ``domain``? For each constraint
     ``a x < b`` (or ``<=``) the LP finds the domain with ``a x >= b`` (or ``>``) empty.
     A row that is a row of the domain, or one weakened, needs no LP (the invariants of
     modes on the way repeat the source's). A domain atom that gave no row is left out,
     which only enlarges the domain. A path constraint that reads a free input, an
-    equality on the path, or a set that is not a point or box gives False."""
+    equality on the path, or a set that is not a point or box gives False. ``known``:
+    the domain's :class:`_Known`, when the caller asks about one domain many times."""
     if path.undecided or path.equalities:
         return False
-    known: dict[bytes, list[tuple[float, bool]]] = {}
-    for a, b, strict in domain.rows:
-        known.setdefault(np.asarray(a, dtype=float).tobytes(), []).append((b, strict))
-    base = LinearSystem.of(sum(domain.variables.values()), domain.rows, domain.equalities)
+    known = known or _Known(domain)
     for a, b, strict in path.rows:
-        if any(b0 < b or (b0 == b and (strict0 or not strict))
-               for b0, strict0 in known.get(np.asarray(a, dtype=float).tobytes(), ())):
+        if known.weaker(a, b, strict):
             continue
+        base = known.base
         violated = LinearSystem(np.vstack([base.A, -a[None, :]]), np.append(base.b, -b),
                                 np.append(base.strict, not strict), base.E, base.f)
         if violated.decide().status is not Emptiness.EMPTY:
@@ -1250,7 +1362,31 @@ def _implied(domain: _Rows, path: _Rows) -> bool:
     return True
 
 
+class _Known:
+    """A domain's rows by their left-hand side, and its linear system, built once."""
+
+    def __init__(self, domain: _Rows):
+        self.domain = domain
+
+    @functools.cached_property
+    def rows(self) -> dict[bytes, list[tuple[float, bool]]]:
+        found: dict[bytes, list[tuple[float, bool]]] = {}
+        for a, b, strict in self.domain.rows:
+            found.setdefault(np.asarray(a, dtype=float).tobytes(), []).append((b, strict))
+        return found
+
+    @functools.cached_property
+    def base(self) -> LinearSystem:
+        return LinearSystem.of(sum(self.domain.variables.values()), self.domain.rows,
+                               self.domain.equalities)
+
+    def weaker(self, a, b: float, strict: bool) -> bool:
+        """Whether a x < b (``strict``) or a x <= b is a row of the domain or weaker."""
+        return any(b0 < b or (b0 == b and (strict0 or not strict))
+                   for b0, strict0 in self.rows.get(np.asarray(a, dtype=float).tobytes(), ()))
+
+
 def variable_layout(system: System) -> dict[str, int]:
     """The qualified variables of the product and their dimensions, in the order of the
     points :func:`zero_time_run` returns."""
-    return _Context(system).all_variables()
+    return _context(system).all_variables()

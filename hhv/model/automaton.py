@@ -27,6 +27,7 @@ mode that sets no value on a discrete output sends none there.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
@@ -159,11 +160,12 @@ class Conjunction:
         texts = list(dict.fromkeys(a.text for a in self.atoms))
         return " and ".join(texts) if texts else "true"
 
-    @property
+    # cached: the product reads them for every product mode (frozen: computed once)
+    @functools.cached_property
     def continuous(self) -> tuple[LinearConstraint | SetMembership, ...]:
         return tuple(a for a in self.atoms if not isinstance(a, DiscreteCondition))
 
-    @property
+    @functools.cached_property
     def discrete(self) -> tuple[DiscreteCondition, ...]:
         return tuple(a for a in self.atoms if isinstance(a, DiscreteCondition))
 

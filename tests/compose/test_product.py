@@ -244,3 +244,76 @@ def test_the_operator_does_not_depend_on_the_order_of_components(specs_dir):
         backward = compose(permuted, collapse=collapse)
         assert {m[::-1] for m in backward.modes} == set(forward.modes)
         assert sorted((s[::-1], t[::-1]) for s, t in pairs(backward)) == pairs(forward)
+
+
+# A leader and two followers that share no variable (two clusters). The leader's go = g
+# takes both through a1 / b1 at once, and go = h back to a0 / b0. b2's invariant
+# (x2 >= 0) fails for part of b0's: a possible time-lock that only F2's cluster shows.
+# On the way back b0's invariant (|x2| <= 1) holds only after the reset x2 := 0.
+TEAM = """\
+automaton L {
+  input event ext : {start};
+  output event go : {g, h};
+  mode idle { }
+  mode sent { output { go = g; } }
+  mode back { output { go = h; } }
+  initial idle { }
+  edge idle -> sent on start;
+  edge sent -> back on start;
+  edge back -> idle on start;
+}
+automaton F1 {
+  state x1;
+  input event go : {g, h};
+  mode a0 { flow { der(x1) = 1; } inv { x1 >= 0; } }
+  mode a1 { flow { der(x1) = 0; } inv { x1 >= 1; } }
+  mode a2 { flow { der(x1) = 0; } inv { x1 >= 0; } }
+  initial a0 { x1 in point(2); }
+  edge a0 -> a1 on g;
+  edge a1 -> a2 on g;
+  edge a2 -> a0 on h;
+}
+automaton F2 {
+  state x2;
+  input event go : {g, h};
+  mode b0 { flow { der(x2) = 1; } inv { x2 >= -1; x2 <= 1; } }
+  mode b1 { flow { der(x2) = 0; } inv { x2 >= -1; x2 <= 1; } }
+  mode b2 { flow { der(x2) = 0; } inv { x2 >= 0; } }
+  initial b0 { x2 in point(0); }
+  edge b0 -> b1 on g;
+  edge b1 -> b2 on g;
+  edge b2 -> b0 on h reset { x2 := 0; };
+}
+system Team = L || F1 || F2;
+"""
+
+
+def test_collapse_decides_time_locks_per_moved_cluster_as_on_the_whole_product(
+        tmp_path, monkeypatch, formation):
+    """The collapse's time-lock checks read only the clusters a path moves and decide
+    each local situation once (hhv.compose.product.enabled_after); on the formation and
+    on TEAM, the collapsed product is the one the whole-product check gives, edge for
+    edge and note for note, with TEAM's one time-lock."""
+    from hhv.compose import product as P
+    from hhv.compose.export import product_json
+
+    def whole(system, entry, chains, only_at_start):
+        if only_at_start:
+            return checked(system, entry, chains, only_at_start)
+        return P._covered([P._path_rows(system, entry.source, None, [entry, *chain], entry=1)
+                           for chain in chains])
+
+    (tmp_path / "team.hhv").write_text(TEAM)
+    team = load(tmp_path / "team.hhv").system("Team")
+    checked = P.enabled_after
+    for system in (formation.system("Formation"), team):
+        fast = Composer(system, explain=True).build().collapsed()
+        monkeypatch.setattr(P, "enabled_after", whole)
+        reference = Composer(system, explain=True).build().collapsed()
+        monkeypatch.setattr(P, "enabled_after", checked)
+        assert ({**product_json(fast), "time_s": 0} ==
+                {**product_json(reference), "time_s": 0})
+        assert fast.edges
+    # b0 -> b1 -> b2 needs x2 >= 0; the way back is enabled from every state
+    assert [d.split(" after ")[0] for d in fast.dead_ends] == [
+        "a possible time-lock in (sent, a0, b0)"]
