@@ -1372,7 +1372,7 @@ class _Known:
     def rows(self) -> dict[bytes, list[tuple[float, bool]]]:
         found: dict[bytes, list[tuple[float, bool]]] = {}
         for a, b, strict in self.domain.rows:
-            found.setdefault(np.asarray(a, dtype=float).tobytes(), []).append((b, strict))
+            found.setdefault(a.tobytes(), []).append((b, strict))
         return found
 
     @functools.cached_property
@@ -1380,10 +1380,12 @@ class _Known:
         return LinearSystem.of(sum(self.domain.variables.values()), self.domain.rows,
                                self.domain.equalities)
 
-    def weaker(self, a, b: float, strict: bool) -> bool:
+    def weaker(self, a: np.ndarray, b: float, strict: bool) -> bool:
         """Whether a x < b (``strict``) or a x <= b is a row of the domain or weaker."""
-        return any(b0 < b or (b0 == b and (strict0 or not strict))
-                   for b0, strict0 in self.rows.get(np.asarray(a, dtype=float).tobytes(), ()))
+        for b0, strict0 in self.rows.get(a.tobytes(), ()):
+            if b0 < b or (b0 == b and (strict0 or not strict)):
+                return True
+        return False
 
 
 def variable_layout(system: System) -> dict[str, int]:
