@@ -288,12 +288,37 @@ system Team = L || F1 || F2;
 """
 
 
+# Two edges from s0 into the transient s1, the same modes with other moves: after p (which
+# resets y to 0) the urgent s1 -> s2 is enabled from every state, after q not (y < 0).
+TWO_ENTRIES = """\
+automaton D {
+  output event tick : {t};
+  mode on { output { tick = t; } }
+  initial on { }
+}
+automaton G {
+  state y;
+  input event ext : {p, q};
+  input event tick : {t};
+  mode s0 { flow { der(y) = 0; } inv { y >= -1; y <= 1; } }
+  mode s1 { flow { der(y) = 0; } inv { y >= -1; y <= 1; } }
+  mode s2 { flow { der(y) = 0; } inv { y >= 0; } }
+  initial s0 { y in point(0); }
+  edge s0 -> s1 on p reset { y := 0; };
+  edge s0 -> s1 on q;
+  edge s1 -> s2 on t;
+  edge s2 -> s0 on p;
+}
+system T = D || G;
+"""
+
+
 def test_collapse_decides_time_locks_per_moved_cluster_as_on_the_whole_product(
         tmp_path, monkeypatch, formation):
     """The collapse's time-lock checks read only the clusters a path moves and decide
-    each local situation once (hhv.compose.product.enabled_after); on the formation and
-    on TEAM, the collapsed product is the one the whole-product check gives, edge for
-    edge and note for note, with TEAM's one time-lock."""
+    each local situation once (hhv.compose.product.enabled_after); on the formation,
+    TWO_ENTRIES and TEAM, the collapsed product is the one the whole-product check gives,
+    edge for edge and note for note, with the one time-lock of each hand-made system."""
     from hhv.compose import product as P
     from hhv.compose.export import product_json
 
@@ -304,9 +329,11 @@ def test_collapse_decides_time_locks_per_moved_cluster_as_on_the_whole_product(
                            for chain in chains])
 
     (tmp_path / "team.hhv").write_text(TEAM)
+    (tmp_path / "two.hhv").write_text(TWO_ENTRIES)
     team = load(tmp_path / "team.hhv").system("Team")
+    two = load(tmp_path / "two.hhv").system("T")
     checked = P.enabled_after
-    for system in (formation.system("Formation"), team):
+    for system in (formation.system("Formation"), two, team):
         fast = Composer(system, explain=True).build().collapsed()
         monkeypatch.setattr(P, "enabled_after", whole)
         reference = Composer(system, explain=True).build().collapsed()
@@ -314,6 +341,8 @@ def test_collapse_decides_time_locks_per_moved_cluster_as_on_the_whole_product(
         assert ({**product_json(fast), "time_s": 0} ==
                 {**product_json(reference), "time_s": 0})
         assert fast.edges
+        found = [d.split(" after ")[0] for d in fast.dead_ends]
+        if system is two:         # after q only
+            assert found == ["a possible time-lock in (on, s1)"]
     # b0 -> b1 -> b2 needs x2 >= 0; the way back is enabled from every state
-    assert [d.split(" after ")[0] for d in fast.dead_ends] == [
-        "a possible time-lock in (sent, a0, b0)"]
+    assert found == ["a possible time-lock in (sent, a0, b0)"]
