@@ -253,7 +253,7 @@ class _Context:
             if table:
                 self.external_invariant.append((i, table))
         self._invariant_rows: dict[tuple, _Rows] = {}
-        self.enabled_after: dict[tuple, bool] = {}   # enabled_after's decisions
+        self.after_decisions: dict[tuple, bool] = {}   # enabled_after's, by local situation
         # the qualified states that each component's expressions can read once qualified:
         # its own, and through each connected signal input its driver's, transitively
         drivers = nx.DiGraph()
@@ -275,6 +275,10 @@ class _Context:
         for cluster in self.cluster_variables:
             variables.update(cluster)
         return variables
+
+    def members(self, clusters: Iterable[int]) -> list[int]:
+        """The components of ``clusters``, in the system's order."""
+        return sorted(i for k in clusters for i in self.clusters[k])
 
     def all_variables(self) -> dict[str, int]:
         """Every variable of the product, qualified, with its dimension (a fresh dict)."""
@@ -1132,8 +1136,7 @@ def _path_rows(system: System, initial: ModeTuple, conditions: tuple | None,
     variables = context.all_variables()
     domain, path = _Rows(variables), _Rows(variables)
     seen: set[int] = set()      # the invariant blocks read so far (context.invariant_rows)
-    read = [i for i in range(len(system.components))
-            if clusters is None or context.cluster_of[i] in clusters]
+    read = range(len(system.components)) if clusters is None else context.members(clusters)
     for i in read:
         a = system.components[i]
 
@@ -1285,14 +1288,13 @@ def enabled_after(system: System, entry: ProductEdge,
         # The rows read depend only on the moved clusters' modes and on the moves, the
         # same for every combination of the other components' modes: decided once.
         context = _context(system)
-        read = [i for i in range(len(system.components)) if context.cluster_of[i] in clusters]
-        local = operator.itemgetter(*read)
+        local = operator.itemgetter(*context.members(clusters))
         key = tuple(tuple((local(step.source), local(step.target), step.moves)
                           for edge in steps for step in edge.chain or (edge,))
                     for steps in paths)
-        found = context.enabled_after.get(key)
+        found = context.after_decisions.get(key)
         if found is None:
-            found = context.enabled_after[key] = _covered(
+            found = context.after_decisions[key] = _covered(
                 [_path_rows(system, entry.source, None, steps, entry=1, clusters=clusters)
                  for steps in paths])
         return found
