@@ -21,10 +21,10 @@ zonotope would be large (MOMENT_BUDGET), it is delta U0 + box(step), the
 integral's mean plus its remainder box.
 
 * :func:`reach_zonotope` (GLGM06 style, wrapping-free): Omega_k = Phi^k Omega_0 +
-  S_k, where the homogeneous part Phi^k Omega_0 is mapped exactly (its number
-  of generators never grows) and the input part S_{k+1} = S_k + Phi^k V is
-  reduced to a bounded order after each sum; the reduction errors add up but
-  are never multiplied by Phi again.
+  S_k, where the homogeneous part Phi^k Omega_0 is mapped exactly (Omega_0 reduced
+  once for the explicit sets; its number of generators never grows) and the input
+  part S_{k+1} = S_k + Phi^k V is reduced to a bounded order after each sum; the
+  reduction errors add up but are never multiplied by Phi again.
 * :func:`reach_support` (LGG09 style): no set is formed. For a direction l,
   rho(l, Omega_k) = rho((Phi')^k l, Omega_0) + sum_{i<k} rho((Phi')^i l, V),
   with rho(l, V) = l'drift + rho(l, V0), for the template
@@ -47,6 +47,7 @@ import numpy as np
 from scipy.linalg import expm, matrix_balance
 
 from hhv.sets import Box, ConvexSet, Point, Zonotope, to_zonotope
+from hhv.sets.basic import girard_generators
 
 
 def _norm(matrix: np.ndarray) -> float:
@@ -612,13 +613,14 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
                    order: float = 20.0, keep_sets: bool = True) -> Flowpipe:
     """The GLGM06 wrapping-free zonotope flowpipe.
 
-    ``sets[k]`` is the zonotope Phi^k Omega_0 + S_k: the homogeneous part mapped
-    exactly, the input part S_k reduced to ``order`` after each sum (sound, for
-    guards and plots). ``bound`` and ``support`` do not use the reduction: along
-    a direction l they add rho(l, Phi^k Omega_0) and the exact input sum
-    sum_{i<k} rho((Phi')^i l, V), so that no reduction error enters a bound.
-    ``keep_sets=False`` skips the explicit sets (bounds only, little memory).
-    ``end`` is the time-point set Phi^N X0 + S_N, which contains x(N delta).
+    ``sets[k]`` is the zonotope Phi^k Omega_0' + S_k (for guards, cuts and plots):
+    Omega_0' is Omega_0 reduced to ``order`` once (Girard), and its image is mapped
+    exactly, so the reduction's error is never multiplied by Phi again; the input
+    part S_k is reduced to ``order`` after each sum. ``bound`` and ``support`` use
+    neither reduction: along a direction l they add rho(l, Phi^k Omega_0) and the
+    exact input sum sum_{i<k} rho((Phi')^i l, V), so that no reduction error enters
+    a bound. ``keep_sets=False`` skips the explicit sets (bounds only, little
+    memory). ``end`` is the time-point set Phi^N X0 + S_N, which contains x(N delta).
     """
     A = _check(A, X0, U)
     Z0, ZU = to_zonotope(X0), to_zonotope(U)
@@ -631,29 +633,44 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
         V = Zonotope(disc.drift, np.hstack([delta * ZU.G, np.diag(disc.step)]))
     hull = _first_hull(Z0, disc.Phi, Zonotope(disc.drift, delta * ZU.G))
     omega0 = Zonotope(hull.c + disc.first_centre, np.hstack([hull.G, np.diag(disc.first)]))
-    n = A.shape[0]
+    if not keep_sets:
+        return Flowpipe(delta, steps, _zonotope_support(disc, omega0, V, steps), None, None,
+                        disc)
+    n, Phi = A.shape[0], disc.Phi
+    limit = int(np.floor(order * n))
+    if limit < n:
+        raise ValueError(f"order {order} leaves fewer than n = {n} generators")
+    reduced = omega0.reduce(order)
+    Hc, HG = reduced.c, reduced.G                 # Phi^k Omega_0'
+    Sc, SG = np.zeros(n), np.zeros((n, 0))        # S_k
+    Ic, IG = V.c, V.G                             # Phi^k V
+    width = HG.shape[1]
     sets: list[Zonotope] = []
-    homogeneous = omega0
-    accumulated = Zonotope(np.zeros(n), np.zeros((n, 0)))
-    image = V            # Phi^k V
-    point = Z0           # Phi^k X0
-    for _ in range(steps if keep_sets else 0):
-        sets.append(Zonotope.trusted(homogeneous.c + accumulated.c,
-                                     np.hstack([homogeneous.G, accumulated.G])))
-        accumulated = Zonotope.trusted(accumulated.c + image.c,
-                                       np.hstack([accumulated.G, image.G])).reduce(order)
-        homogeneous = homogeneous.linear_map(disc.Phi)
-        image = image.linear_map(disc.Phi)
-        point = point.linear_map(disc.Phi)
-    end = (Zonotope(point.c + accumulated.c, np.hstack([point.G, accumulated.G]))
-           if keep_sets else None)
+    for _ in range(steps):
+        G = np.empty((n, width + SG.shape[1]))
+        G[:, :width] = HG
+        G[:, width:] = SG
+        sets.append(Zonotope.trusted(Hc + Sc, G))
+        Sc = Sc + Ic
+        SG = np.concatenate((SG, IG), axis=1)
+        if SG.shape[1] > limit:
+            SG = girard_generators(SG, limit)
+        Hc, HG, Ic, IG = Phi @ Hc, Phi @ HG, Phi @ Ic, Phi @ IG
+    point = Z0.linear_map(np.linalg.matrix_power(Phi, steps))       # Phi^N X0
+    end = Zonotope(point.c + Sc, np.hstack([point.G, SG]))
+    return Flowpipe(delta, steps, _zonotope_support(disc, omega0, V, steps), sets, end, disc)
+
+
+def _zonotope_support(disc: Discretisation, omega0: Zonotope, V: Zonotope, steps: int):
+    """The support of :func:`reach_zonotope`'s Omega_k along the rows of D, with the
+    exact input sum (no reduction)."""
     PhiT = disc.Phi.T
 
     def support(D: np.ndarray) -> np.ndarray:
         ell = _powers(PhiT, D, steps)
         return (_supports(omega0, ell) + _before(_supports(V, ell))).T
 
-    return Flowpipe(delta, steps, support, sets if keep_sets else None, end, disc)
+    return support
 
 
 MEMBER_ORDER = 4.0

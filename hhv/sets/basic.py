@@ -161,25 +161,15 @@ class Zonotope(ConvexSet):
         return self.G.shape[1] / max(self.dim, 1)
 
     def reduce(self, order: float) -> "Zonotope":
-        """An enclosing zonotope with at most ``order * n`` generators (Girard, HSCC 2005).
-
-        The generators with the smallest ||g||_1 - ||g||_inf (the most box-like) are
-        replaced by the box diag(sum |g|) that contains their sum: an
-        over-approximation, exact for the generators kept.
-        """
+        """An enclosing zonotope with at most ``order * n`` generators (Girard, HSCC 2005;
+        :func:`girard_generators`)."""
         n, m = self.dim, self.G.shape[1]
         limit = int(np.floor(order * n))
         if m <= limit:
             return self
         if limit < n:
             raise ValueError(f"order {order} leaves fewer than n = {n} generators")
-        boxed = m - limit + n
-        size = np.abs(self.G)
-        order_ = np.argsort(size.sum(axis=0) - size.max(axis=0), kind="stable")
-        G = np.zeros((n, limit))               # the kept generators, then the box
-        G[:, :limit - n] = self.G[:, order_[boxed:]]
-        G[:, limit - n:] = np.diag(size[:, order_[:boxed]].sum(axis=1))
-        return Zonotope.trusted(self.c, G)
+        return Zonotope.trusted(self.c, girard_generators(self.G, limit))
 
     def intersect_halfspace(self, a, b: float) -> "Zonotope | None":
         """An enclosing zonotope of {x in Z : a.x <= b}, or None when that is empty
@@ -190,6 +180,26 @@ class Zonotope(ConvexSet):
         """An enclosing zonotope of {x in Z : H x <= b}, or None when it is empty; the
         same object when Z lies inside every half-space (:func:`intersect_each`)."""
         return intersect_each([self], H, b)[0]
+
+
+def girard_generators(G: np.ndarray, limit: int) -> np.ndarray:
+    """Generators (n x limit, n <= limit < m) of a zonotope that contains <0, G>
+    (Girard, HSCC 2005): the m - limit + n generators with the smallest
+    ||g||_1 - ||g||_inf (the most box-like) are replaced by the box diag(sum |g|) that
+    contains their sum, an over-approximation, exact for the generators kept (in
+    their order of score, the box's n columns last)."""
+    n, m = G.shape
+    boxed = m - limit + n
+    size = np.abs(G)
+    score = size.sum(axis=0)
+    score -= size.max(axis=0)
+    order = np.argsort(score, kind="stable")
+    chosen = np.zeros(m)
+    chosen[order[:boxed]] = 1.0
+    out = np.zeros((n, limit))
+    out[:, :limit - n] = G[:, order[boxed:]]
+    np.fill_diagonal(out[:, limit - n:], size @ chosen)
+    return out
 
 
 CUT_BATCH = 128

@@ -179,7 +179,7 @@ def test_zonotope_sets_enclose_the_bounds():
     flowpipe = reach_zonotope(A, Box([0.5, -0.1], [0.7, 0.1]), Box([-0.1, -0.1], [0.1, 0.1]),
                               0.01, 300, order=5)
     for k in (0, 100, 299):
-        assert flowpipe.sets[k].order <= 5 + 6  # homogeneous part + reduced input part
+        assert flowpipe.sets[k].order <= 5 + 5  # reduced homogeneous and input parts
         for d in ([1.0, 0.0], [0.0, 1.0], [1.0, -1.0]):
             # the explicit (reduced) set is looser than the exact bound, never tighter
             assert flowpipe.sets[k].support_function(d) >= flowpipe.support(d)[k] - 1e-12
@@ -230,18 +230,21 @@ def test_200_random_systems_sound_and_precise():
     assert worst_gap > 0  # the comparison is not vacuous
 
 
-def test_random_simulations_stay_inside_the_flowpipes():
+@pytest.mark.parametrize("order", [10.0, 1.5])
+def test_random_simulations_stay_inside_the_flowpipes(order):
     """Random initial states in X0 and random piecewise-constant inputs in U (simulated with
     scipy's solve_ivp): every simulated state lies in the zonotope of its time interval,
-    and below both algorithms' bounds in random directions."""
+    and below both algorithms' bounds in random directions. At order 1.5 both the first
+    set Omega_0 (5n + 1 generators) and the input part are reduced."""
     from scipy.integrate import solve_ivp
 
     rng = np.random.default_rng(7)
-    for _ in range(10):
+    for _ in range(10 if order == 10.0 else 4):
         A, X0, U, _direction, horizon = _random_system(rng)
         n, steps = A.shape[0], 200
         delta = horizon / steps
-        zonotopes = reach_zonotope(A, X0, U, delta, steps, order=10)
+        zonotopes = reach_zonotope(A, X0, U, delta, steps, order=order)
+        assert all(z.order <= 2 * order for z in zonotopes.sets)
         supports = reach_support(A, X0, U, delta, steps)
         directions = rng.normal(size=(4, n))
         for _run in range(3):
