@@ -79,10 +79,20 @@ LEAD_TIME_CONSTANTS = 5.0
 """The lead-in lasts at least this many of the fastest time constant 1 / rho(|A|), in
 whole steps."""
 ORDER = 4.0
-"""Generators per dimension of a flowpipe's input part (GLGM06 reduction). Measured on
-the Fig. 10 mission (23 states, 16 visits of up to 4,200 steps): against 10 for both
-orders, the largest small-angle bound of |phi| is 0.703 rad instead of 0.693 (1.5 %
-looser), the check takes 4.1 s instead of 5.0 s and 0.56 GB instead of 1.0 GB."""
+"""Generators per dimension of a flowpipe's first set Omega_0, reduced once for the
+explicit sets (:func:`hhv.reach.linear.reach_zonotope`). Measured on the Fig. 10
+mission (23 states, 16 visits of up to 4,200 steps; 2026-12-13, when it also bounded
+the input part): against 10, the largest small-angle bound of |phi| is 0.703 rad
+instead of 0.693 (1.5 % looser), the check takes 4.1 s instead of 5.0 s and 0.56 GB
+instead of 1.0 GB."""
+INPUT_ORDER = 2.0
+"""Generators per dimension of a flowpipe's input part S_k (GLGM06 reduction, after each
+sum). Measured on the small-angle mission (docs/examples/mission_small_angle.hhv,
+2026-12-17, `hhv check -j 1`): against 4, the largest bounds of |phi|, |theta|, |a1|,
+|b1| move from 0.3898, 0.3764, 0.1528, 0.2114 rad to 0.3899, 0.3770, 0.1534, 0.2120,
+and the check takes 5.0 to 5.2 s instead of 6.0 to 6.5 s and 603 MB instead of 711 MB;
+the input part as its interval hull alone took 4.8 to 5.1 s with 0.3912, 0.3807, 0.1545,
+0.2157 rad."""
 
 
 @dataclass(frozen=True)
@@ -366,6 +376,7 @@ def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
 def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
                  initial: list[tuple[str, ConvexSet]], horizon: float, delta: float,
                  max_jumps: int = 20, order: float = ORDER,
+                 input_order: float = INPUT_ORDER,
                  stop: Callable[[HybridFlowpipe], str | None] | None = None
                  ) -> HybridFlowpipe:
     """The reachable sets over [0, horizon] (module docstring). ``stop``, called with
@@ -388,7 +399,8 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
         low, high = min(p[2] for p in joined), max(p[3] for p in joined)
         jumps = max(p[4] for p in joined)
         piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
-                                          delta, order, [e for e in edges if e.source == name],
+                                          delta, (order, input_order),
+                                          [e for e in edges if e.source == name],
                                           max_jumps, members)
         if piece is None:
             continue
@@ -405,30 +417,36 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
 
 
 def _flowpipe(A: np.ndarray, start: Zonotope, U: Zonotope, step: float, steps: int,
-              order: float) -> tuple[list[Zonotope], np.ndarray | None, Zonotope, list]:
+              orders: tuple[float, float]
+              ) -> tuple[list[Zonotope], np.ndarray | None, Zonotope, list]:
     """The sets of ``steps`` steps from ``start``, their times in the mode (None: k step
     to (k + 1) step), the time-point set at the end, and the runs of equal steps as
-    (discretisation, count); with a lead-in on a stiff step (module docstring)."""
+    (discretisation, count); with a lead-in on a stiff step (module docstring).
+    ``orders``: those of the first set and of the input part (ORDER, INPUT_ORDER)."""
+    order, input_order = orders
     rho = spectral_radius(np.abs(A))
     if step * rho <= LEAD_STIFF:
-        flowpipe = reach_zonotope(A, start, U, step, steps, order=order)
+        flowpipe = reach_zonotope(A, start, U, step, steps, order=order,
+                                  input_order=input_order)
         return flowpipe.sets, None, flowpipe.end, [(flowpipe.discretisation, steps)]
     lead = min(steps, max(1, math.ceil(LEAD_TIME_CONSTANTS / (rho * step) - 1e-9)))
     split = math.ceil(step * rho / LEAD_STIFF)
-    first = reach_zonotope(A, start, U, step / split, lead * split, order=order)
+    first = reach_zonotope(A, start, U, step / split, lead * split, order=order,
+                           input_order=input_order)
     spans = np.arange(lead * split + 1) * (step / split)
     parts = [(first.discretisation, lead * split)]
     if lead == steps:
         return first.sets, spans, first.end, parts
     rest = reach_zonotope(A, first.end.reduce(START_ORDER), U, step, steps - lead,
-                          order=order)
+                          order=order, input_order=input_order)
     spans = np.concatenate([spans, lead * step + np.arange(1, steps - lead + 1) * step])
     return (first.sets + rest.sets, spans, rest.end,
             parts + [(rest.discretisation, steps - lead)])
 
 
 def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: int,
-           horizon: float, delta: float, order: float, edges: list[LinearEdge],
+           horizon: float, delta: float, orders: tuple[float, float],
+           edges: list[LinearEdge],
            max_jumps: int, members: list | None = None):
     """One visit: its piece, the starts it gives in other modes, and a reason if the
     jump bound cut it short. ``members``: the sets whose hull is ``start``, as
@@ -463,7 +481,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     else:
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
-        sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, order)
+        sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
         kept: list[Zonotope] = []
         contact = None
         for region, cut in zip(sets, _cuts(sets, invariant)):

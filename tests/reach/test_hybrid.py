@@ -240,7 +240,7 @@ def test_the_union_flowpipe_holds_each_members_trajectory_in_dense_time():
     members = [Zonotope(p, np.zeros((2, 0))) for p in points]
     cover = Zonotope(np.zeros(2), np.eye(2))
     sets, spans, _end, parts = _flowpipe(FOCUS, cover, Zonotope(np.zeros(2), np.zeros((2, 0))),
-                                         0.05, 10, 4.0)
+                                         0.05, 10, (4.0, 2.0))
     assert len(parts) == 2 and spans is not None
     union = UnionFlowpipe(reduce_members(members), parts)
     for d in (DIAGONAL, np.array([1.0, 0.0]), np.array([-0.3, 1.0])):
