@@ -617,11 +617,12 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     ``sets[k]`` is the zonotope Phi^k Omega_0' + S_k (for guards, cuts and plots):
     Omega_0' is Omega_0 reduced to ``order`` once (Girard), and its image is mapped
     exactly, so the reduction's error is never multiplied by Phi again; the input
-    part S_k is reduced to ``input_order`` (default: ``order``) after each sum. ``bound`` and ``support`` use
-    neither reduction: along a direction l they add rho(l, Phi^k Omega_0) and the
-    exact input sum sum_{i<k} rho((Phi')^i l, V), so that no reduction error enters
-    a bound. ``keep_sets=False`` skips the explicit sets (bounds only, little
-    memory). ``end`` is the time-point set Phi^N X0 + S_N, which contains x(N delta).
+    part S_k is reduced to ``input_order`` (default: ``order``) after each sum.
+    ``bound`` and ``support`` use neither reduction: along a direction l they add
+    rho(l, Phi^k Omega_0) and the exact input sum sum_{i<k} rho((Phi')^i l, V), so
+    that no reduction error enters a bound. ``keep_sets=False`` skips the explicit
+    sets (bounds only, little memory). ``end`` is the time-point set Phi^N X0 + S_N,
+    which contains x(N delta).
     """
     A = _check(A, X0, U)
     Z0, ZU = to_zonotope(X0), to_zonotope(U)
@@ -638,10 +639,10 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
         return Flowpipe(delta, steps, _zonotope_support(disc, omega0, V, steps), None, None,
                         disc)
     n, Phi = A.shape[0], disc.Phi
-    limit = int(np.floor((order if input_order is None else input_order) * n))
+    input_order = order if input_order is None else input_order
+    limit = int(np.floor(input_order * n))
     if limit < n:
-        raise ValueError(f"order {input_order or order} leaves fewer than n = {n} "
-                         "generators")
+        raise ValueError(f"order {input_order} leaves fewer than n = {n} generators")
     reduced = omega0.reduce(order)
     Hc, HG = reduced.c, reduced.G                 # Phi^k Omega_0'
     Sc, SG = np.zeros(n), np.zeros((n, 0))        # S_k
