@@ -374,14 +374,15 @@ def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
 
 
 def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
-                 initial: list[tuple[str, ConvexSet]], horizon: float, delta: float,
+                 initial: list[tuple[str, ConvexSet]], horizon: float, delta: float, *,
                  max_jumps: int = 20, order: float = ORDER,
                  input_order: float = INPUT_ORDER,
                  stop: Callable[[HybridFlowpipe], str | None] | None = None
                  ) -> HybridFlowpipe:
-    """The reachable sets over [0, horizon] (module docstring). ``stop``, called with
-    the result after each visit, may end the search early with a reason: the result
-    is then incomplete, as with the jump bound."""
+    """The reachable sets over [0, horizon] (module docstring). ``order`` and
+    ``input_order`` are the orders of each flowpipe's first set and input part (ORDER,
+    INPUT_ORDER). ``stop``, called with the result after each visit, may end the search
+    early with a reason: the result is then incomplete, as with the jump bound."""
     by_name = {m.name: m for m in modes}
     rank = _order(modes, edges)
     result = HybridFlowpipe()
