@@ -1,6 +1,6 @@
 """One BLAS thread for the ``hhv`` command, set before numpy loads (docs/cli.md).
 
-hhv's matrices are small to medium (the mission's sets are 23 x 306), where a second
+hhv's matrices are small to medium (the mission's sets are 23 x 138), where a second
 BLAS thread gains little, and threaded BLAS beside a busy core (another job on a CI
 machine, a parallel test worker) runs several times slower. A user who sets any of the
 variables keeps their choice. Importing hhv as a library changes nothing.
