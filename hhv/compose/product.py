@@ -264,10 +264,11 @@ class _Context:
             frozenset(f"{self.names[j]}.{s.name}" for j in nx.descendants(drivers, i) | {i}
                       for s in self.automata[j].states)
             for i in range(len(self.automata))]
-        # each component's cluster, with itself in it (itemgetter of one index gives a
-        # value, not a tuple: the key stays unique per component all the same)
-        self._cluster_members = [self.clusters[self.cluster_of[i]]
-                                 for i in range(len(self.automata))]
+        # the modes of each component's cluster, itself included, picked from a product
+        # mode (itemgetter of one index gives a value, not a tuple: the key stays unique
+        # per component all the same)
+        self._cluster_modes = [operator.itemgetter(*self.clusters[self.cluster_of[i]])
+                               for i in range(len(self.automata))]
 
     @functools.cached_property
     def _variables(self) -> dict[str, int]:
@@ -289,7 +290,7 @@ class _Context:
         :meth:`all_variables`, read with no reset. They depend only on the modes of i's
         cluster (its inputs are its drivers' outputs), so they are derived once per
         combination of those (the time-lock checks read them for every edge)."""
-        key = (i, operator.itemgetter(*self._cluster_members[i])(mode))
+        key = (i, self._cluster_modes[i](mode))
         rows = self._invariant_rows.get(key)
         if rows is None:
             rows = _Rows(self.all_variables())
