@@ -41,7 +41,7 @@ from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
 from hhv.check.witness import PathMode, Row, avoiding_run, find_region_witness, \
-    find_witness, simulate_path
+    find_witness, row_key, same_row, simulate_path
 from hhv.compose.product import (
     NO_RUN,
     ProductEdge,
@@ -465,12 +465,12 @@ def _small_angle(mode: _Mode) -> tuple[np.ndarray, Zonotope]:
     return linear.A, linear.U
 
 
-def _requirement_rows(model: Model, linear: "_Linearised") -> set[bytes]:
+def _requirement_rows(model: Model, linear: "_Linearised") -> list[np.ndarray]:
     """The rows that the system's `always` and `never` properties require, for
     :func:`_reach`: each row a.x < b of an `always`, and the row -a.x <= -b that keeps a
     state out of a `never` region of one row a.x >= b (a region of several rows is
     left by breaking any one of them, so none of them restates an invariant)."""
-    keys = set()
+    keys = []
     for prop in model.properties:
         if prop.kind not in (PropertyKind.ALWAYS, PropertyKind.NEVER) \
                 or prop.system != linear.system.name:
@@ -485,7 +485,7 @@ def _requirement_rows(model: Model, linear: "_Linearised") -> set[bytes]:
                 continue
             for form, limit, _strict in bounds:
                 try:
-                    keys.add(_row_key(sign * linear.matrix(form)[0], sign * limit))
+                    keys.append(row_key(sign * linear.matrix(form)[0], sign * limit))
                 except _Unsupported:
                     continue
     return keys
@@ -586,7 +586,8 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
             invariant += linear.halfspaces(
                 a.modes[mode[i]].invariant.atoms,
                 lambda e, i=i, m=mode: linear.context.qualified(i, e, m))
-        invariant = [(a, b) for a, b in invariant if _row_key(a, b) not in requirements]
+        invariant = [(a, b) for a, b in invariant
+                     if not any(same_row(row_key(a, b), r) for r in requirements)]
         modes.append(_Mode(_mode_name(mode), A, U, tuple(invariant), enclosure, mode,
                            _exact_invariant(linear, mode)))
     edges = [linear.edge(e) for e in product.edges]
@@ -640,7 +641,7 @@ def _exact_invariant(linear: "_Linearised", mode) -> tuple | None:
         return None
     return (np.array([a for a, _b in rows]).reshape(-1, linear.n),
             np.array([b for _a, b in rows], dtype=float), np.array(strict, dtype=bool),
-            [_row_key(a, b) for a, b in rows])
+            [row_key(a, b) for a, b in rows])
 
 
 def _check_runs(product) -> None:
@@ -817,7 +818,7 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{prop.horizon:g} s satisfies it{how}; the smallest margin is "
                        f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
                        _certificate(flowpipe, step, rounds, report))
-    waived = tuple((_row_key(r.a, r.limit), r.modes) for r in rows)
+    waived = tuple((row_key(r.a, r.limit), r.modes) for r in rows)
     witness = find_witness(guide, bounds, by_name, starts,
                            [replace(r, waived=waived) for r in rows], prop.horizon,
                            _layout(linear))
@@ -888,12 +889,6 @@ def _certificate(flowpipe, step: float, rounds: int, report: list,
     if rounds:
         certificate["enclosure_rounds"] = rounds
     return certificate
-
-
-def _row_key(a: np.ndarray, b: float) -> bytes:
-    """a.x <= b up to a positive factor."""
-    s = float(np.max(np.abs(a))) or 1.0
-    return (np.round(np.append(a / s, b / s), 12) + 0.0).tobytes()   # + 0.0: no -0.0
 
 
 RUN_LIMIT_S = 1000.0
@@ -1186,7 +1181,7 @@ def check_never(model: Model, prop: Property) -> Result:
                       (region.H[others], region.b[others]) if others.any() else None)
         else:                                 # a whole mode: 0.x >= -1 holds in it
             row = Row(region.text, np.zeros(linear.n), -1.0, region.modes)
-        row = replace(row, waived=tuple((_row_key(-r.H[0], -r.b[0]), r.modes)
+        row = replace(row, waived=tuple((row_key(-r.H[0], -r.b[0]), r.modes)
                                         for r in regions if r.b.size == 1))
         witness = find_region_witness(meetings, analysis.by_name, analysis.starts,
                                       row, prop.horizon, _layout(linear))

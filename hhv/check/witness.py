@@ -57,6 +57,24 @@ shift with it)."""
 LP_TRIES = 2
 """Visits (the first ones whose bang-bang run breaks an invariant) given the linear
 program: each costs up to LP_ROUNDS solves and simulations of the whole run."""
+ROW_TOL = 1e-9
+"""Two rows whose keys (:func:`row_key`) differ by at most this much, relative to
+max(1, |entry|), are the same row."""
+
+
+def row_key(a: np.ndarray, b: float) -> np.ndarray:
+    """The row a.x <= b scaled to a largest coefficient of 1, for :func:`same_row`."""
+    s = float(np.max(np.abs(a))) or 1.0
+    return np.append(a, b) / s
+
+
+def same_row(key: np.ndarray, other: np.ndarray) -> bool:
+    """Whether two row keys are the same row up to a positive factor and ROW_TOL: the
+    same atom read through two expressions (pi/6 and 30 deg) differs by rounding only.
+    (A tolerance, not a rounding of both keys, which can split two such rows that lie
+    on either side of a rounding boundary.)"""
+    return key.shape == other.shape and bool(np.allclose(key, other, rtol=ROW_TOL,
+                                                         atol=ROW_TOL))
 
 
 @dataclass(frozen=True)
@@ -181,7 +199,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
         program = _Program(linears, edges, entries, a, x0, T, dt, span)
         shift = np.zeros(program.b.size)
         for _round in range(LP_ROUNDS):
-            xi = program.solve(shift)
+            xi = program.solve(shift, limit)
             if xi is None:
                 break
             states = []
@@ -238,7 +256,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
         if mode.exact is None:
             return "blocked", None         # its invariant cannot be read exactly
         H, b, strict, keys = mode.exact
-        keep = np.array([not any(key == k and (m is None or mode.name in m)
+        keep = np.array([not any(same_row(key, k) and (m is None or mode.name in m)
                                  for k, m in row.waived) for key in keys], dtype=bool)
         H, b, strict = H[keep], b[keep], strict[keep]
         slack = _slack(b, strict)
@@ -293,7 +311,10 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             if any(h @ x > b for h, b in guard):
                 # the sets' windows put the jump early: flow on (same disturbance)
                 # until the guard holds, at most LATE_STEPS steps
-                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x, _below(guard))
+                if edge.exact is None:
+                    return "blocked", None
+                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x,
+                             _below(_awaited(edge.exact, x)))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
                 if np.any(_outside(H, slack, strict, late.y)):
@@ -479,7 +500,7 @@ class _Program:
         self.widths = [linears[j].U.G.shape[1] for j, _s0, _s1 in self.cells]
         X = np.zeros((x0.size, 1 + offset))
         X[:, 0] = x0
-        rows, free, limits = [], [], []
+        rows, free, limits, scales = [], [], [], []
         self.samples = [[] for _ in linears]       # per visit: its grid times
         self.H = []                                # per sample: its rows
         for (j, s0, s1), col in zip(self.cells, self.columns):
@@ -496,27 +517,49 @@ class _Program:
                     Hs, bs = H[sensitive], b[sensitive]  # left to the simulation
                     rows.append(Hs @ X[:, 1:])
                     free.append(Hs @ X[:, 0])
-                    limits.extend(bs - LP_MARGIN * np.maximum(1e-3, np.abs(bs)))
+                    scale = np.maximum(1e-3, np.abs(bs))
+                    scales.extend(scale)
+                    limits.extend(bs - LP_MARGIN * scale)
                     self.samples[j].append(t1)
                     self.H.append(Hs)
             if s1 >= ends[j] - 1e-12 and j + 1 < len(linears):
                 X = edges[j].M @ X
                 X[:, 0] += edges[j].c
         self.objective = -(a @ X[:, 1:])
+        self.value = float(a @ X[:, 0])    # a.x(T) with xi = 0
         self.A = np.vstack(rows) if rows else np.zeros((0, offset))
         self.free = np.concatenate(free) if free else np.zeros(0)
         self.b = np.array(limits) - self.free
+        self.scales = np.array(scales)
 
-    def solve(self, shift: np.ndarray):
+    def solve(self, shift: np.ndarray, limit: float):
         """xi of every cell, or None when the program has no solution.
 
         ``shift`` may only tighten a bound: a row that the run stayed below does not
-        get more room."""
-        shift = np.maximum(shift, 0.0)
-        found = linprog(self.objective, A_ub=self.A if self.b.size else None,
-                        b_ub=self.b - shift if self.b.size else None, bounds=(-1.0, 1.0),
-                        method="highs")
-        return found.x if found.status == 0 else None
+        get more room. When the largest a.x(T) passes ``limit``, a second program
+        keeps half of that excess and, within it, the invariant rows as far inside
+        their bounds as it can (the largest common margin, relative to max(1e-3,
+        |b|)). The first program's optimum is degenerate in every cell that a.x(T)
+        does not see, and the vertex HiGHS returned there decided, from one CPU to
+        another, whether the simulated run kept the rows that the linear flows see only
+        approximately."""
+        b = self.b - np.maximum(shift, 0.0)
+        rows = {"A_ub": self.A, "b_ub": b} if b.size else {}
+        found = linprog(self.objective, **rows, bounds=(-1.0, 1.0), method="highs")
+        if found.status != 0:
+            return None
+        best = self.value - found.fun
+        if best <= limit or not b.size:
+            return found.x
+        goal = limit + 0.5 * (best - limit)
+        width = self.objective.size
+        cost = np.zeros(width + 1)
+        cost[-1] = -1.0                               # the margin s, largest
+        A = np.block([[self.A, self.scales[:, None]],
+                      [self.objective[None, :], np.zeros((1, 1))]])
+        robust = linprog(cost, A_ub=A, b_ub=np.append(b, self.value - goal),
+                         bounds=[(-1.0, 1.0)] * width + [(0.0, 1.0)], method="highs")
+        return robust.x[:width] if robust.status == 0 else found.x
 
     def plan(self, xi: np.ndarray) -> list:
         """The cells (from, to, xi) per visit; the centre disturbance after T."""
@@ -631,6 +674,25 @@ def _guard_holds(edge, x: np.ndarray) -> bool:
     b = np.array([b for _h, b in edge.guard], dtype=float)
     strict = np.array(edge.rows_strict(), dtype=bool)
     return not _outside(H, _slack(b, strict), strict, x[:, None])[0]
+
+
+def _awaited(edge, x: np.ndarray) -> list:
+    """The rows of the edge's guard that fail at x, as the event of a late jump aims at
+    them: a closed row at its bound, a strict one twice its rounding (:func:`_slack`)
+    inside it. The rows that hold at x are left to :func:`_guard_holds` at the event:
+    two rows that meet their bounds at the same instant (the zigzag's last leg and the
+    task ending together) make the largest excess of all rows touch 0 without
+    crossing it, which no event sees. Aiming at the bound itself rather than at its
+    rounding's edge, the state at the event passes the check whichever side of the
+    bound the event's root lands on (aimed at the edge, it could fail by its last
+    bits, as it did on one CPU and not on another)."""
+    H = np.array([h for h, _b in edge.guard], dtype=float).reshape(-1, x.size)
+    b = np.array([b for _h, b in edge.guard], dtype=float)
+    strict = np.array(edge.rows_strict(), dtype=bool)
+    values, slack = H @ x, _slack(b, strict)
+    fails = np.where(strict, values >= slack, values > slack)
+    aims = np.where(strict, b - 2e-9 * np.maximum(1.0, np.abs(b)), b)
+    return [(H[i], float(aims[i])) for i in np.flatnonzero(fails)]
 
 
 def _below(guard):

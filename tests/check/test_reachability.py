@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 from hhv.check.runner import ANALYSES, check_file
 from hhv.check.verdict import Verdict
+from hhv.check.witness import row_key, same_row
 
 ROOM = """\
 automaton Heater {
@@ -673,6 +674,35 @@ property over on Room: never Heater.x > 1.5 and Heater in on
     (result,) = check_file(path)
     assert result.verdict is Verdict.VIOLATED and result.witness["mode"] == "(on, run)"
     assert result.witness["value"] > 1.5        # x, past the switching level
+
+
+def test_a_restated_row_is_found_across_a_rounding_boundary(tmp_path):
+    """The property restates the invariant's row through a limit one ulp away from it,
+    on either side of a 12-decimal rounding boundary (1.4222857559795 and the float
+    just below it, 1.4222857559794997): still the same row, so it is a requirement and
+    the run that keeps heating is a witness. (Keys rounded at 12 decimals split the two
+    rows, and the invariant would then cut the sets at the property's own limit.)"""
+    level, below = "1.4222857559795", "1.4222857559794997"
+    assert float(below) == np.nextafter(float(level), 0)
+    path = tmp_path / "restated.hhv"
+    path.write_text(ROOM.split("property warm")[0].replace("1.5", level) + f"""\
+property over on Room: never Heater.x > {below} and Heater in on
+    with {{ horizon = 5 [s]; step = 0.01 [s]; }};
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
+    assert result.witness["mode"] == "(on, run)" and result.witness["value"] > float(level)
+
+
+def test_rows_are_the_same_up_to_a_positive_factor_and_rounding():
+    """same_row: 2x <= 3 is x <= 1.5; x <= 1.5 + 1e-12 is too (rounding), x <= 1.5001
+    and -x <= -1.5 are not."""
+    a = np.array([1.0, 0.0])
+    assert same_row(row_key(2 * a, 3.0), row_key(a, 1.5))
+    assert same_row(row_key(a, 1.5 + 1e-12), row_key(a, 1.5))
+    assert not same_row(row_key(a, 1.5001), row_key(a, 1.5))
+    assert not same_row(row_key(-a, -1.5), row_key(a, 1.5))
+    assert not same_row(row_key(np.array([1.0]), 1.5), row_key(a, 1.5))
 
 
 def test_never_of_a_mode_alone_is_decided_by_the_sets(tmp_path):
