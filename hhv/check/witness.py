@@ -631,8 +631,8 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
                 return entries
             if _guard_holds(jumps[j], x):
                 break
-            events = [_below(jumps[j].guard)] + [_crossing(h, c) for h, c in
-                                                  zip(mode.H, mode.b)]
+            events = [_below(_awaited(jumps[j], x))] + [_crossing(h, c) for h, c in
+                                                         zip(mode.H, mode.b)]
             sol = _flow_events(mode, t, limit_s, x, events)
             if sol is None or sol.status != 1:
                 return None               # no event before the limit: the guard never holds

@@ -124,6 +124,27 @@ def test_a_self_loop_carries_the_run_where_the_invariant_ends(tmp_path):
     assert [s["from_s"] for s in run] == pytest.approx([0, 0.5, 1.5, 2.5, 3.5, 3.5])
 
 
+def test_a_guard_that_holds_at_one_instant_is_taken_there(tmp_path):
+    """x >= 1 and y <= 1 with x = y = t holds at t = 1 only: the largest excess of the two
+    rows, |1 - t|, touches 0 there without crossing it, so the run's event must wait
+    for the row that fails (x >= 1) and check the other at its instant (the mission's
+    last zigzag leg ends as its task does)."""
+    path = tmp_path / "t.hhv"
+    path.write_text("""\
+automaton T {
+  state x;
+  state y;
+  mode a { flow { der(x) = 1; der(y) = 1; } }
+  mode c { flow { der(x) = 0; der(y) = 0; } }
+  initial a { x in point(0); y in point(0); }
+  edge a -> c when x >= 1 and y <= 1;
+}
+""" + SMALL + "property reach_c on S: ctl EF T in c;\n")
+    (found,) = check_file(path)
+    assert found.verdict is Verdict.PROVED, found.message
+    assert [s["from_s"] for s in found.witness["run"]] == pytest.approx([0.0, 1.0])
+
+
 def test_unreachable_in_the_abstraction_is_violated(tmp_path):
     # the invariant x <= 1 of a makes a -> c (x >= 5) empty: c cannot be reached at all
     found = results(tmp_path, "property reach_c on S: ctl EF M in c;\n",
