@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
-from scipy.optimize import brentq, linprog
+from scipy.optimize import brentq, linprog, minimize_scalar
 
 from hhv.reach.hybrid import supports
 
@@ -590,6 +590,8 @@ def _append(cells: list, s0: float, s1: float, xi: np.ndarray) -> None:
 
 PATH_EVENTS = 10_000
 """Events (guards met, invariant bounds reached) a simulated path may take."""
+GOAL_MINIMA = 1_000
+"""Local minima of a region's excess along one flow that :func:`_meets_goal` refines."""
 
 
 @dataclass(frozen=True)
@@ -652,6 +654,41 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
             entries.append((mode.name, t))
         x = jumps[j].M @ x + jumps[j].c
     return None
+
+
+def _meets_goal(regions, sol, t0: float) -> bool:
+    """Whether the flow ``sol`` from t0 comes within WITNESS_TOL (relative to max(1,
+    |b|)) of a region of the goal. A visit shorter than a solver step (x = sin t above
+    0.999 for 0.09 s, in steps of 0.3 s) has no sign change at the steps, so the
+    regions' events miss it, and a run that only touches a region (x = sin t and
+    x >= 1) does not stay out of it. So each region's excess (its rows' largest
+    excess over their bounds) is sampled on the dense output, ten points per step, and
+    refined by a bounded scalar minimisation around each of its local minima (at most
+    GOAL_MINIMA of them; more counts as meeting the goal, the safe side)."""
+    grid = np.linspace(t0, sol.t[-1], 10 * len(sol.t) + 1)
+    Y = sol.sol(grid)
+    for H, b in regions:
+        if not H.size:
+            continue
+        bound = b + WITNESS_TOL * np.maximum(1.0, np.abs(b))
+        excess = np.max(H @ Y - bound[:, None], axis=0)
+        if np.any(excess <= 0):
+            return True
+        inner = (excess[1:-1] <= excess[:-2]) & (excess[1:-1] <= excess[2:])
+        minima = list(np.flatnonzero(inner) + 1) + [0, grid.size - 1]
+        if len(minima) > GOAL_MINIMA:
+            return True
+        for i in minima:
+            lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+            if hi <= lo:
+                continue
+            found = minimize_scalar(lambda t, H=H, bound=bound:
+                                    float(np.max(H @ sol.sol(t) - bound)),
+                                    bounds=(lo, hi), method="bounded",
+                                    options={"xatol": 1e-12 * max(1.0, abs(hi))})
+            if found.fun <= 0:
+                return True
+    return False
 
 
 def _in_goal(regions, x: np.ndarray) -> bool:
@@ -771,7 +808,7 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
         events = [_crossing(h, c) for h, c in zip(mode.H, mode.b)]
         events += [_below(list(zip(H, b))) for H, b in regions]
         sol = _flow_events(mode, t, until_s, x, events)
-        if sol is None:
+        if sol is None or _meets_goal(regions, sol, t):
             return None
         if sol.status == 0:
             return {"entries": entries, "end_s": until_s, "ends": "horizon"}

@@ -239,3 +239,32 @@ property ev on S: eventually A in b within 5;
 """)
     (result,) = check_file(path)
     assert result.verdict is not Verdict.PROVED, result.message
+
+
+ROTATION = """\
+automaton A {
+  state x;
+  state y;
+  mode m { flow { der(x) = y; der(y) = -x; } }
+  initial m { x in point(0); y in point(1); }
+}
+automaton Z { mode z { } initial z { } }
+system S = A || Z;
+property inside on S: eventually A.x >= 0.999 within 3;
+property touch on S: eventually A.x >= 1 within 3;
+property beyond on S: eventually A.x >= 1.001 within 3;
+"""
+
+
+def test_a_short_visit_or_a_touch_of_the_goal_is_no_counterexample(tmp_path):
+    """The only run is x = sin t: above 0.999 for 0.09 s around pi/2, shorter than the
+    solver's steps (whose sign changes the goal's event looks for), and it touches
+    x = 1 there. Neither is a run that stays out of the goal (both were `violated`);
+    x >= 1.001 is never reached, and that run is a counterexample."""
+    path = tmp_path / "rotation.hhv"
+    path.write_text(ROTATION)
+    inside, touch, beyond = check_file(path)
+    assert inside.verdict is not Verdict.VIOLATED, inside.message
+    assert touch.verdict is not Verdict.VIOLATED, touch.message
+    assert beyond.verdict is Verdict.VIOLATED, beyond.message
+    assert beyond.witness["ends"] == "horizon"
