@@ -295,8 +295,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 if inside.any():
                     t_hit = float(grid[np.argmax(inside)])
             # the run must be one of the model up to the violation, not after it
-            seen = sol.y if t_hit is None else np.column_stack(
-                [sol.y[:, sol.t < t_hit], sol.sol(t_hit)])
+            seen = sol.sol(_dense(sol, s0, s1 if t_hit is None else t_hit))
             if np.any(_outside(H, slack, strict, seen)):
                 blocked = True             # not a run of the model: an invariant fails
                 if samples is None:
@@ -317,7 +316,8 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                              _below(_awaited(edge.exact, x)))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
-                if np.any(_outside(H, slack, strict, late.y)):
+                seen = late.sol(_dense(late, t, late.t[-1]))
+                if np.any(_outside(H, slack, strict, seen)):
                     return "blocked", None
                 delay += float(late.t_events[0][0]) - t
                 x = late.y_events[0][0]
@@ -325,6 +325,15 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 return "blocked", None      # the sets' guard holds, not every condition
             x = edge.M @ x + edge.c
     return ("blocked" if blocked else "none"), None
+
+
+def _dense(sol, t0: float, t1: float) -> np.ndarray:
+    """The times from t0 to t1 (both included) at which a simulated run's rows are
+    checked on the dense output of the solve_ivp solution ``sol``: DENSE per solver
+    step, as a row crossed and recrossed within a step has no sign change at the
+    steps."""
+    steps = int(np.count_nonzero((sol.t > t0) & (sol.t < t1))) + 1
+    return np.linspace(t0, t1, DENSE * steps + 1)
 
 
 def _slack(b: np.ndarray, strict: np.ndarray) -> np.ndarray:
@@ -590,6 +599,8 @@ def _append(cells: list, s0: float, s1: float, xi: np.ndarray) -> None:
 
 PATH_EVENTS = 10_000
 """Events (guards met, invariant bounds reached) a simulated path may take."""
+DENSE = 10
+"""Points per solver step at which a simulated run's rows are checked (:func:`_dense`)."""
 GOAL_MINIMA = 1_000
 """Local minima of a region's excess along one flow that :func:`_meets_goal` refines."""
 
@@ -662,10 +673,10 @@ def _meets_goal(regions, sol, t0: float) -> bool:
     0.999 for 0.09 s, in steps of 0.3 s) has no sign change at the steps, so the
     regions' events miss it, and a run that only touches a region (x = sin t and
     x >= 1) does not stay out of it. So each region's excess (its rows' largest
-    excess over their bounds) is sampled on the dense output, ten points per step, and
+    excess over their bounds) is sampled on the dense output (:func:`_dense`), and
     refined by a bounded scalar minimisation around each of its local minima (at most
     GOAL_MINIMA of them; more counts as meeting the goal, the safe side)."""
-    grid = np.linspace(t0, sol.t[-1], 10 * len(sol.t) + 1)
+    grid = _dense(sol, t0, sol.t[-1])
     Y = sol.sol(grid)
     for H, b in regions:
         if not H.size:
@@ -769,10 +780,9 @@ def _flow_events(mode: PathMode, t0: float, t1: float, x: np.ndarray, events):
     if not sol.success:
         return None
     # an invariant row crossed and recrossed within one solver step has no sign change
-    # at the steps: check the rows on the dense output, ten points per step
-    grid = np.linspace(t0, sol.t[-1], 10 * len(sol.t) + 1)
+    # at the steps: check the rows on the dense output (:func:`_dense`)
     tol = 1e-9 * np.maximum(1.0, np.abs(mode.b))
-    if np.any(mode.H @ sol.sol(grid) > (mode.b + tol)[:, None]):
+    if np.any(mode.H @ sol.sol(_dense(sol, t0, sol.t[-1])) > (mode.b + tol)[:, None]):
         return None
     return sol
 

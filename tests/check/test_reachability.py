@@ -705,6 +705,28 @@ def test_rows_are_the_same_up_to_a_positive_factor_and_rounding():
     assert not same_row(row_key(np.array([1.0]), 1.5), row_key(a, 1.5))
 
 
+def test_a_witness_keeps_the_invariant_between_the_solver_steps(tmp_path):
+    """x = sin t, y = cos t must keep x <= 0.999, which it breaks for 0.09 s around
+    pi/2, within one solver step: every run is time-locked at t = 1.526, with y >= 0.04,
+    so `always y > -0.5` holds. The sets run on past that instant (each is cut as a
+    whole), and the simulated run that passes y = -0.5 at t = 2.09 was a witness
+    (a false `violated`) while the invariant was checked at the solver's steps only."""
+    path = tmp_path / "cut.hhv"
+    path.write_text("""\
+automaton A {
+  state x;
+  state y;
+  mode m { flow { der(x) = y; der(y) = -x; } inv { x <= 0.999; } }
+  initial m { x in point(0); y in point(1); }
+}
+automaton Z { mode z { } initial z { } }
+system S = A || Z;
+property above on S: always A.y > -0.5 with { horizon = 3 [s]; step = 0.5 [s]; };
+""")
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.VIOLATED, result.message
+
+
 def test_never_of_a_mode_alone_is_decided_by_the_sets(tmp_path):
     """`never Heater in off` asks when the mode is reached, which the untimed product
     cannot tell: the heater first switches off at about 1 s (x from [0.6, 0.7] to 1.5
