@@ -40,7 +40,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import PathMode, Row, avoiding_run, find_region_witness, \
+from hhv.check.witness import ROUNDING, PathMode, Row, avoiding_run, find_region_witness, \
     find_witness, row_key, same_row, simulate_path
 from hhv.compose.product import (
     NO_RUN,
@@ -822,6 +822,9 @@ def check_always(model: Model, prop: Property) -> Result:
     witness = find_witness(guide, bounds, by_name, starts,
                            [replace(r, waived=waived) for r in rows], prop.horizon,
                            _layout(linear))
+    if witness is not None and not _admissible(
+            linear, by_name[witness["run"][0]["mode"]].parts, witness):
+        witness = None
     if witness is not None:
         return _result(model, prop, Verdict.VIOLATED, start,
                        f"{witness['constraint']} fails at t = {witness['time_s']:.4g} s in "
@@ -929,6 +932,8 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
                         loops[-1].append(loop)
     except _Unsupported:
         return None
+    if not _centred(linear):
+        return None        # the centre of a bound's hull is not in it (a polytope)
     for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
         entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
         if entries is not None:
@@ -964,15 +969,48 @@ def _changes(linear: _Linearised, edge: LinearEdge, source, target) -> bool:
 def _initial_points(linear: _Linearised, mode) -> list[np.ndarray]:
     """For simulated runs, the centre of each box of :func:`_initial_sets` that lies in
     its part of Init (every component's set contains its part)."""
-    points = []
-    parts = initial_conditions(linear.system, mode)
-    for conditions, box in zip(parts, _initial_sets(linear, mode)):
-        x0 = np.asarray(box.center, dtype=float)
-        if all(bound.contains(x0[linear.offsets[f"{a.name}.{state}"]:][:bound.dim])
-               for a, condition in zip(linear.system.components, conditions)
-               for state, bound in condition.sets.items()):
-            points.append(x0)
-    return points
+    centres = [np.asarray(box.center, dtype=float) for box in _initial_sets(linear, mode)]
+    return [x0 for x0 in centres if _in_init(linear, mode, x0)]
+
+
+def _admissible(linear: _Linearised, mode, witness: dict) -> bool:
+    """Whether a witness that starts in the product mode ``mode`` (with no jump at time
+    0) starts in Init and keeps every disturbance in its bound. The sets and the
+    witness search read both through their interval hulls, whose corners an ellipsoid
+    or a polytope does not contain (a witness started at the corner (0.1, 0.1) of a
+    disc of radius 0.1: an audit of 2026-12-22)."""
+    x0 = np.asarray(witness["initial_state"], dtype=float)
+    if not _in_init(linear, mode, x0):
+        return False
+    return all(_in_bounds(linear, np.asarray(segment["xi"], dtype=float))
+               for segment in witness["disturbance"])
+
+
+def _in_bounds(linear: _Linearised, xi: np.ndarray) -> bool:
+    """Whether w = centre + radius * xi (over each bound's interval hull, as witnesses
+    give it) lies in every disturbance's bound."""
+    offset = 0
+    for dim, bound in linear.disturbances.values():
+        hull = bound.interval_hull()
+        if not bound.contains(hull.center + hull.radius * xi[offset:offset + dim]):
+            return False
+        offset += dim
+    return True
+
+
+def _centred(linear: _Linearised) -> bool:
+    """Whether the centre of every disturbance bound's interval hull (where a centred
+    run holds it) lies in the bound: not so for every polytope."""
+    return _in_bounds(linear, np.zeros(sum(dim for dim, _b in linear.disturbances.values())))
+
+
+def _in_init(linear: _Linearised, mode, x0: np.ndarray) -> bool:
+    """Whether x0 lies in a part of Init in the product mode (every component's set
+    contains its part of x0)."""
+    return any(all(bound.contains(x0[linear.offsets[f"{a.name}.{state}"]:][:bound.dim])
+                   for a, condition in zip(linear.system.components, conditions)
+                   for state, bound in condition.sets.items())
+               for conditions in initial_conditions(linear.system, mode))
 
 
 def _entered(linear: _Linearised, raw, chain) -> list[Zonotope]:
@@ -1185,6 +1223,9 @@ def check_never(model: Model, prop: Property) -> Result:
                                         for r in regions if r.b.size == 1))
         witness = find_region_witness(meetings, analysis.by_name, analysis.starts,
                                       row, prop.horizon, _layout(linear))
+        if witness is not None and not _admissible(
+                linear, analysis.by_name[witness["run"][0]["mode"]].parts, witness):
+            witness = None
         if witness is not None:
             return _result(model, prop, Verdict.VIOLATED, start,
                            f"{region.text} is reached at t = {witness['time_s']:.4g} s in "
@@ -1275,7 +1316,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
                 out.append((edge, target, _needs_environment(linear, e)))
         return exact, out
 
-    for mode in outside:
+    for mode in outside if _centred(linear) else ():
         run = None
         raws = [raw for raw, chain in product.initial_chains[mode] if not chain]
         for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
@@ -1450,7 +1491,7 @@ def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonot
     if edge is None:
         return False
     for (h, b), strict in zip(edge.guard, edge.rows_strict()):
-        top, slack = supports(h[None, :], [region])[0, 0], 1e-9 * max(1.0, abs(b))
+        top, slack = supports(h[None, :], [region])[0, 0], ROUNDING * max(1.0, abs(b))
         if (top >= b - slack) if strict else (top > b + slack):
             return False
     image = region.linear_map(edge.M)
@@ -1458,7 +1499,7 @@ def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonot
     if not target.H.size:
         return True
     tops = supports(target.H, [image])[0]
-    slack = 1e-9 * np.maximum(1.0, np.abs(target.b))
+    slack = ROUNDING * np.maximum(1.0, np.abs(target.b))
     return bool(np.all(np.where(target.strict, tops < target.b - slack, tops <= target.b + slack)))
 
 

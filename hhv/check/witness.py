@@ -57,6 +57,11 @@ shift with it)."""
 LP_TRIES = 2
 """Visits (the first ones whose bang-bang run breaks an invariant) given the linear
 program: each costs up to LP_ROUNDS solves and simulations of the whole run."""
+ROUNDING = 1e-12
+"""How far (relative to max(1, |b|)) a simulated state may pass the bound b of a closed
+row it keeps, for rounding, and how far inside a strict row's bound it must stay: a
+clock met by an event is off by a few ulps. (It was 1e-9, which let a run take a guard
+x >= 1e6 + 5e-4 at x = 1e6: an audit of 2026-12-22.)"""
 ROW_TOL = 1e-9
 """Two rows whose keys (:func:`row_key`) differ by at most this much, relative to
 max(1, |entry|), are the same row."""
@@ -295,8 +300,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 if inside.any():
                     t_hit = float(grid[np.argmax(inside)])
             # the run must be one of the model up to the violation, not after it
-            seen = sol.sol(_dense(sol, s0, s1 if t_hit is None else t_hit))
-            if np.any(_outside(H, slack, strict, seen)):
+            if _breaks(sol, s0, s1 if t_hit is None else t_hit, H, slack, strict):
                 blocked = True             # not a run of the model: an invariant fails
                 if samples is None:
                     return "blocked", None
@@ -316,8 +320,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                              _below(_awaited(edge.exact, x)))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
-                seen = late.sol(_dense(late, t, late.t[-1]))
-                if np.any(_outside(H, slack, strict, seen)):
+                if _breaks(late, t, late.t[-1], H, slack, strict):
                     return "blocked", None
                 delay += float(late.t_events[0][0]) - t
                 x = late.y_events[0][0]
@@ -336,11 +339,59 @@ def _dense(sol, t0: float, t1: float) -> np.ndarray:
     return np.linspace(t0, t1, DENSE * steps + 1)
 
 
+def _candidates(values: np.ndarray) -> np.ndarray:
+    """The samples of a smooth function, ``values`` on the dense grid of :func:`_dense`,
+    where it may rise above 0 between the samples: its local maxima (the ends
+    included) within twice their second difference of 0. (A parabola through three
+    samples rises at most an eighth of its second difference above the largest.)"""
+    if values.size < 3:
+        return np.arange(values.size)
+    d2 = np.abs(np.diff(values, 2))
+    d2 = np.concatenate([d2[:1], d2, d2[-1:]])
+    left = np.concatenate([[True], values[1:] >= values[:-1]])
+    right = np.concatenate([values[:-1] >= values[1:], [True]])
+    return np.flatnonzero(left & right & (values + 2.0 * d2 > 0))
+
+
+def _peak(f, grid: np.ndarray, i: int) -> float:
+    """The largest value of the scalar function f(t) near the sample i of ``grid``,
+    between its neighbours (bounded scalar minimisation of -f)."""
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    if hi <= lo:
+        return f(lo)
+    found = minimize_scalar(lambda t: -f(t), bounds=(lo, hi), method="bounded",
+                            options={"xatol": 1e-12 * max(1.0, abs(hi))})
+    return max(-float(found.fun), f(grid[i]))
+
+
+def _breaks(sol, t0: float, t1: float, H: np.ndarray, slack: np.ndarray,
+            strict: np.ndarray) -> bool:
+    """Whether the flow ``sol`` leaves the rows H y <= slack (:func:`_outside`) between
+    t0 and t1: on the dense grid, and at the peaks between its samples that could
+    pass a row's bound (:func:`_candidates`, refined by :func:`_peak`). A row broken
+    for 1 ms by 1e-7 (x = sin t against x <= 0.9999999) lies between the samples."""
+    if not H.shape[0]:
+        return False
+    grid = _dense(sol, t0, t1)
+    Y = sol.sol(grid)
+    if np.any(_outside(H, slack, strict, Y)):
+        return True
+    for h, bound, open_ in zip(H, slack, strict):
+        def excess(t, h=h, bound=bound):
+            return float(h @ sol.sol(t)) - bound
+        values = h @ Y - bound
+        for i in _candidates(values):
+            top = _peak(excess, grid, i)
+            if top >= 0 if open_ else top > 0:
+                return True
+    return False
+
+
 def _slack(b: np.ndarray, strict: np.ndarray) -> np.ndarray:
     """The bounds that :func:`_outside` compares with for rows H y <= b (strict ones
-    where ``strict``): strict rows must hold clearly, closed ones up to rounding (1e-9
-    relative)."""
-    rounding = 1e-9 * np.maximum(1.0, np.abs(b))
+    where ``strict``): strict rows must hold clearly, closed ones up to rounding
+    (ROUNDING, relative)."""
+    rounding = ROUNDING * np.maximum(1.0, np.abs(b))
     return np.where(strict, b - rounding, b + rounding)
 
 
@@ -601,8 +652,6 @@ PATH_EVENTS = 10_000
 """Events (guards met, invariant bounds reached) a simulated path may take."""
 DENSE = 10
 """Points per solver step at which a simulated run's rows are checked (:func:`_dense`)."""
-GOAL_MINIMA = 1_000
-"""Local minima of a region's excess along one flow that :func:`_meets_goal` refines."""
 
 
 @dataclass(frozen=True)
@@ -636,9 +685,7 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
     for j, mode in enumerate(modes):
         entries.append((mode.name, t))
         while True:
-            slack = mode.b - mode.H @ x
-            tol = 1e-9 * np.maximum(1.0, np.abs(mode.b))
-            if np.any(slack < -tol) or np.any(mode.strict & (slack <= tol)):
+            if _outside(mode.H, _slack(mode.b, mode.strict), mode.strict, x[:, None])[0]:
                 return None               # the invariant does not hold here
             if j + 1 == len(modes):
                 return entries
@@ -674,32 +721,32 @@ def _meets_goal(regions, sol, t0: float) -> bool:
     regions' events miss it, and a run that only touches a region (x = sin t and
     x >= 1) does not stay out of it. So each region's excess (its rows' largest
     excess over their bounds) is sampled on the dense output (:func:`_dense`), and
-    refined by a bounded scalar minimisation around each of its local minima (at most
-    GOAL_MINIMA of them; more counts as meeting the goal, the safe side)."""
+    refined where it may fall to 0 between the samples (:func:`_candidates`,
+    :func:`_peak`)."""
     grid = _dense(sol, t0, sol.t[-1])
     Y = sol.sol(grid)
     for H, b in regions:
         if not H.size:
             continue
         bound = b + WITNESS_TOL * np.maximum(1.0, np.abs(b))
-        excess = np.max(H @ Y - bound[:, None], axis=0)
-        if np.any(excess <= 0):
+
+        def closeness(t, H=H, bound=bound):       # minus the excess: >= 0 in the region
+            return -float(np.max(H @ sol.sol(t) - bound))
+        values = -np.max(H @ Y - bound[:, None], axis=0)
+        if np.any(values >= 0) or any(_peak(closeness, grid, i) >= 0
+                                      for i in _candidates(values)):
             return True
-        inner = (excess[1:-1] <= excess[:-2]) & (excess[1:-1] <= excess[2:])
-        minima = list(np.flatnonzero(inner) + 1) + [0, grid.size - 1]
-        if len(minima) > GOAL_MINIMA:
-            return True
-        for i in minima:
-            lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-            if hi <= lo:
-                continue
-            found = minimize_scalar(lambda t, H=H, bound=bound:
-                                    float(np.max(H @ sol.sol(t) - bound)),
-                                    bounds=(lo, hi), method="bounded",
-                                    options={"xatol": 1e-12 * max(1.0, abs(hi))})
-            if found.fun <= 0:
-                return True
     return False
+
+
+def _nearly_enabled(edge, target: PathMode, x: np.ndarray, after: np.ndarray) -> bool:
+    """Whether the edge's guard at x and its target's invariant at ``after`` hold with
+    every row read as closed and 1e-9 (relative) of room: the reading on the other
+    side of :func:`_guard_holds`, for the claim that no edge can be taken (a target's
+    strict row t < 1 + 1e-10 holds at t = 1, which the strict reading refuses)."""
+    rows = [(h, b) for h, b in edge.guard] + list(zip(target.H, target.b))
+    states = [x] * len(edge.guard) + [after] * target.b.size
+    return all(float(h @ y) <= b + 1e-9 * max(1.0, abs(b)) for (h, b), y in zip(rows, states))
 
 
 def _in_goal(regions, x: np.ndarray) -> bool:
@@ -780,9 +827,8 @@ def _flow_events(mode: PathMode, t0: float, t1: float, x: np.ndarray, events):
     if not sol.success:
         return None
     # an invariant row crossed and recrossed within one solver step has no sign change
-    # at the steps: check the rows on the dense output (:func:`_dense`)
-    tol = 1e-9 * np.maximum(1.0, np.abs(mode.b))
-    if np.any(mode.H @ sol.sol(_dense(sol, t0, sol.t[-1])) > (mode.b + tol)[:, None]):
+    # at the steps; a strict row must hold strictly
+    if _breaks(sol, t0, sol.t[-1], mode.H, _slack(mode.b, mode.strict), mode.strict):
         return None
     return sol
 
@@ -809,9 +855,8 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
     x, t = np.asarray(x0, dtype=float), 0.0
     entries = [(mode.name, 0.0)]
     for _event in range(PATH_EVENTS):
-        slack = mode.b - mode.H @ x
-        if np.any(slack < -1e-9 * np.maximum(1.0, np.abs(mode.b))):
-            return None                   # the invariant does not hold here
+        if _outside(mode.H, _slack(mode.b, mode.strict), mode.strict, x[:, None])[0]:
+            return None                   # the invariant does not hold here (strictly)
         regions = goal(mode.name)
         if _in_goal(regions, x):
             return None                   # this run reaches the goal
@@ -829,21 +874,22 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
             return None        # the run ends short of a strict row, or makes no progress
         t, x = float(sol.t_events[hit][0]), sol.y_events[hit][0]
         exact, out = edges(mode.name)
-        enabled = []
+        enabled, near = [], 0
         for edge, target, waits in out:
             after = edge.M @ x + edge.c
             if _guard_holds(edge, x) and not _outside(
                     target.H, _slack(target.b, target.strict), target.strict,
                     after[:, None])[0]:
                 enabled.append((target, after, waits))
+            near += _nearly_enabled(edge, target, x, after)
         outside = [(target, after) for target, after, _waits in enabled
                    if not _in_goal(goal(target.name), after)]
         if outside:
             mode, x = outside[0]
             entries.append((mode.name, t))
         elif (not all(waits for _target, _after, waits in enabled) or not exact
-              or not _leaves(mode, mode.H[hit], x)):
-            return None
+              or not _leaves(mode, mode.H[hit], x) or near > len(enabled)):
+            return None        # (an edge nearly enabled: no time-lock is claimed there)
         else:
             return {"entries": entries, "end_s": t, "ends": "time-lock",
                     "waiting": bool(enabled)}

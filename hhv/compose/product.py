@@ -1238,6 +1238,10 @@ def _zero_time_run(system: System, initial: ModeTuple, conditions: tuple,
     if rows.undecided and decision.status is Emptiness.NONEMPTY:
         return Decision(Emptiness.UNDECIDED, decision.point, decision.margin,
                         f"not decided: nonlinear or non-polyhedral atom {rows.undecided[0]}")
+    if decision.status is Emptiness.NONEMPTY and not rows.system().holds_exactly(
+            decision.point):
+        return Decision(Emptiness.UNDECIDED, decision.point, decision.margin,
+                        "the LP's point breaks a constraint by rounding: not a witness")
     return decision
 
 

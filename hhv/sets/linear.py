@@ -157,6 +157,19 @@ class LinearSystem:
         return (sum(y[k] * bounds[k] for k in range(m + p)) <= 0
                 and any(y[k] > 0 for k in strict))
 
+    def holds_exactly(self, x: np.ndarray) -> bool:
+        """Whether x satisfies every row as floats compute it: the closed rows with no
+        slack, the strict ones strictly, the equalities up to 1e-12 (relative; an LP's
+        point meets them only up to rounding). A point that :meth:`decide` accepts
+        as a boundary point (up to 1e-7) may not: right for keeping a mode, not for a
+        witness (x = 1 does not take a guard x >= 1.00000005: an audit of
+        2026-12-22)."""
+        values = self.A @ x - self.b
+        if np.any(np.where(self.strict, values >= 0.0, values > 0.0)):
+            return False
+        return not self.E.shape[0] or float(np.max(np.abs(self.E @ x - self.f))) <= 1e-12 * max(
+            1.0, float(np.max(np.abs(self.f))))
+
     def _holds(self, x: np.ndarray, interior: bool, slack: float = 0.0) -> bool:
         """Whether ``x`` satisfies every row: strictly if ``interior``, else up to ``slack``."""
         values = self.A @ x - self.b

@@ -1,0 +1,140 @@
+"""A witness is a run of the model: it starts in Init, keeps every disturbance in its
+bound, every invariant between the solver's steps and every guard it jumps by, exactly
+(not up to 1e-9 of a large bound). Each case is a false verdict that an audit of
+2026-12-22 found (an independent replayer with exact exponentials on a 1e-4 s grid),
+reduced to a few lines; each fails on the code before its fix."""
+
+import pytest
+
+from hhv.check.runner import check_file
+from hhv.check.verdict import Verdict
+
+TAIL = "automaton B { mode n { } initial n { } }\nsystem S = A || B;\n"
+
+
+def verdicts(tmp_path, spec: str) -> dict:
+    path = tmp_path / "s.hhv"
+    path.write_text(spec)
+    return {r.property: r for r in check_file(path)}
+
+
+def test_a_run_that_breaks_the_invariant_for_a_millisecond_is_no_run(tmp_path):
+    """x = sin t breaks x <= 0.9999999 for about 1 ms around pi/2, between two samples
+    of the dense output: every run is time-locked there, before t >= 3 lets it jump, so
+    m2 is never reached and y stays above 0.04. (EF was proved, always and never were
+    violated, by runs that went on past the time-lock.)"""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x; state y; state t;
+  mode m1 { flow { der(x) = y; der(y) = -x; der(t) = 1; } inv { x <= 0.9999999; } }
+  mode m2 { flow { der(x) = 0; der(y) = 0; der(t) = 0; } }
+  initial m1 { x in point(0); y in point(1); t in point(0); }
+  edge m1 -> m2 when t >= 3;
+}
+""" + TAIL + """\
+property reach_m2 on S: ctl EF A in m2;
+property y_low on S: always A.y >= -0.5 with { horizon = 4; };
+property never_low on S: never A.y <= -0.5 with { horizon = 4; };
+property ends on S: eventually A in m2 within 4;
+""")
+    assert found["reach_m2"].verdict is not Verdict.PROVED, found["reach_m2"].message
+    assert found["y_low"].verdict is not Verdict.VIOLATED, found["y_low"].message
+    assert found["never_low"].verdict is not Verdict.VIOLATED, found["never_low"].message
+    ends = found["ends"]        # violated is right (a time-lock), not by "horizon"
+    assert ends.verdict is not Verdict.PROVED
+    assert ends.witness is None or ends.witness["ends"] == "time-lock"
+
+
+@pytest.mark.parametrize("x, needed", [("1000000", "1000000.0005"), ("1", "1.0000000005")])
+def test_a_guard_missed_by_less_than_1e_9_of_its_bound_is_not_taken(tmp_path, x, needed):
+    """x stays at its initial value, and the edge needs a little more: every run is
+    time-locked at t = 1. (1e-9 of |b| was taken as rounding: 1e-3 at 1e6, so the edge
+    was taken, and both properties proved.)"""
+    found = verdicts(tmp_path, f"""\
+automaton A {{
+  state x; state t;
+  mode m0 {{ flow {{ der(x) = 0; der(t) = 1; }} inv {{ t <= 1; }} }}
+  mode m1 {{ flow {{ der(x) = 0; der(t) = 1; }} }}
+  initial m0 {{ x in point({x}); t in point(0); }}
+  edge m0 -> m1 when t >= 1 and x >= {needed};
+}}
+""" + TAIL + """\
+property ends on S: eventually A in m1 within 2;
+property reach on S: ctl EF A in m1;
+""")
+    assert found["ends"].verdict is not Verdict.PROVED, found["ends"].message
+    assert found["reach"].verdict is not Verdict.PROVED, found["reach"].message
+
+
+def test_a_zero_time_witness_needs_a_point_that_takes_the_guard(tmp_path):
+    """Init is x = 1 and the guard needs x >= 1.00000005: the LP's boundary point (up
+    to 1e-7, right for keeping the mode in the product) is not a witness. (EF was
+    proved and AG violated by a zero-time run from x = 1.)"""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x;
+  mode m0 { flow { der(x) = 0; } }
+  mode m1 { flow { der(x) = 0; } }
+  initial m0 { x in point(1); }
+  edge m0 -> m1 when x >= 1.00000005;
+}
+""" + TAIL + """\
+property reach on S: ctl EF A in m1;
+property safe on S: ctl AG not A in m1;
+""")
+    assert found["reach"].verdict is not Verdict.PROVED, found["reach"].message
+    assert found["safe"].verdict is not Verdict.VIOLATED, found["safe"].message
+
+
+@pytest.mark.parametrize("init, disturbance", [
+    ("ellipsoid([0; 0], 0.01 * eye(2))", "point([0; 0])"),
+    ("point([0; 0])", "ellipsoid([0; 0], 0.01 * eye(2))")])
+def test_a_witness_keeps_init_and_the_disturbance_in_their_sets(tmp_path, init,
+                                                                  disturbance):
+    """A disc of radius 0.1 as Init (p still) or as the bound of p' = d (over 1 s): a + b
+    stays below 0.1414 < 0.15. The sets read the disc through its interval hull, and
+    the witnesses used its corner (0.1, 0.1), outside it (both were violated)."""
+    found = verdicts(tmp_path, f"""\
+automaton A {{
+  state p (a, b); state t;
+  input disturbance d (d1, d2) in {disturbance};
+  mode m0 {{ flow {{ der(p) = d; der(t) = 1; }} }}
+  initial m0 {{ p in {init}; t in point(0); }}
+}}
+""" + TAIL + """\
+property diag on S: always A.p.a + A.p.b <= 0.15 with { horizon = 1; };
+property corner on S: never A.p.a + A.p.b >= 0.15 with { horizon = 1; };
+""")
+    assert found["diag"].verdict is not Verdict.VIOLATED, found["diag"].message
+    assert found["corner"].verdict is not Verdict.VIOLATED, found["corner"].message
+
+
+def test_no_time_lock_where_an_edge_is_enabled_by_less_than_rounding(tmp_path):
+    """At t = 1 the edge into m1 is enabled: t = 1 keeps m1's t < 1 + 1e-13. Its strict
+    reading (1e-12 inside) refuses it, the reading for taking an edge; the claim that
+    no edge can be taken needs the other reading. (A time-lock was claimed.)"""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x; state t;
+  mode m0 { flow { der(x) = 0; der(t) = 1; } inv { t <= 1; } }
+  mode m1 { flow { der(x) = 0; der(t) = 1; } inv { t < 1.0000000000001; } }
+  initial m0 { x in point(0); t in point(0); }
+  edge m0 -> m1 when t >= 1;
+}
+""" + TAIL + "property p on S: eventually A in m1 within 2;\n")
+    assert found["p"].verdict is not Verdict.VIOLATED, found["p"].message
+
+
+def test_a_run_does_not_start_on_a_strict_bound(tmp_path):
+    """Init is [0, 2] within x < 1; the centre of its box, x = 1, is on the strict bound,
+    not in the invariant: no run starts there."""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x;
+  mode m0 { flow { der(x) = -1; } inv { x < 1; } }
+  initial m0 { x in box(0, 2); }
+}
+""" + TAIL + "property low on S: eventually A.x <= -5 within 1;\n")
+    result = found["low"]
+    if result.witness is not None:
+        assert result.witness["initial_state"][0] < 1.0
