@@ -189,7 +189,7 @@ def check_bounded(model: Model, prop: Property) -> Result:
         # the ellipsoid is symmetric about x_e and, for one direction, the smallest one
         # does not depend on the limit: a and -a (the two sides of abs(.) < c) share it
         sign = np.sign(a[np.flatnonzero(a)[0]]) if np.any(a) else 1.0
-        key = (sign * a).tobytes()
+        key = (sign * a + 0.0).tobytes()   # + 0.0: -1 * 0.0 is -0.0, other bytes
         certificate = ellipsoids.get(key)
         if certificate is None:
             certificate = lmi.invariant_ellipsoid(loop.A[np.ix_(keep, keep)], loop.E[keep],

@@ -217,6 +217,11 @@ def invariant_ellipsoid(A, E, half_widths, directions, limits, x0=None,
         status, elapsed = _solve(problem)
         record["solves"] += 1
         record["time"] += elapsed
+        if status == cp.OPTIMAL_INACCURATE and t.value is not None:
+            # a guide for the search, never a certificate: a penalty here sent the
+            # bounded search away from the optimum for good, where one CPU's last bits
+            # decided whether Clarabel reached its tolerance at one alpha
+            return float(t.value)
         if status != cp.OPTIMAL or Q.value is None:
             return 1e12
         if record["best"] is None or t.value < record["best"][0]:

@@ -209,6 +209,24 @@ def test_case_study_json_has_solver_and_margins(specs_dir):
     assert "linearised" in results_["position_hold"]["method"]
 
 
+def test_the_two_sides_of_abs_share_one_ellipsoid(specs_dir, monkeypatch):
+    """The bounded properties of closed_loop.hhv are abs(.) constraints, two rows each:
+    one search for an ellipsoid per constraint, not per row. (The key of -a held -0.0
+    where a has 0.0, so each side ran its own: twice the searches and the time, and two
+    ellipsoids that one CPU's rounding made differ by 15 %: an audit of 2026-12-22.)"""
+    calls = []
+    search = lmi.invariant_ellipsoid
+
+    def counted(*args, **kwargs):
+        calls.append(args[3])
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(lmi, "invariant_ellipsoid", counted)
+    rows = sum(len(r.certificate["constraints"]) for r in check_file(
+        specs_dir / "closed_loop.hhv") if r.certificate and "constraints" in r.certificate)
+    assert rows >= 10 and len(calls) * 2 == rows
+
+
 def test_findings(tmp_path):
     root = ROOT
     found = {r.property: r for f in ("hover_yaw_rate.hhv", "vc_pc_switching.hhv")
