@@ -204,12 +204,15 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
         program = _Program(linears, edges, entries, a, x0, T, dt, span)
         shift = np.zeros(program.b.size)
         for _round in range(LP_ROUNDS):
-            xi = program.solve(shift, limit)
-            if xi is None:
-                break
-            states = []
-            status, run = _run(path, edges, entries, program.plan(xi), row, x0, dt,
-                               program.samples, states)
+            for robust in (False, True):   # the second only when the first is blocked
+                xi = program.solve(shift, limit, robust)
+                if xi is None:
+                    break
+                states = []
+                status, run = _run(path, edges, entries, program.plan(xi), row, x0, dt,
+                                   program.samples, states)
+                if status != "blocked":
+                    break
             shift = program.shift(xi, states) if status == "blocked" else None
             if shift is None:
                 break
@@ -591,25 +594,30 @@ class _Program:
         self.free = np.concatenate(free) if free else np.zeros(0)
         self.b = np.array(limits) - self.free
         self.scales = np.array(scales)
+        self.last = None                   # (the bounds, the first program's solution)
 
-    def solve(self, shift: np.ndarray, limit: float):
+    def solve(self, shift: np.ndarray, limit: float, robust: bool = False):
         """xi of every cell, or None when the program has no solution.
 
         ``shift`` may only tighten a bound: a row that the run stayed below does not
-        get more room. When the largest a.x(T) passes ``limit``, a second program
-        keeps half of that excess and, within it, the invariant rows as far inside
-        their bounds as it can (the largest common margin, relative to max(1e-3,
-        |b|)). The first program's optimum is degenerate in every cell that a.x(T)
-        does not see, and the vertex HiGHS returned there decided, from one CPU to
-        another, whether the simulated run kept the rows that the linear flows see only
-        approximately."""
+        get more room. With ``robust``, when the largest a.x(T) passes ``limit``, a
+        second program keeps half of that excess and, within it, the invariant rows as
+        far inside their bounds as it can (the largest common margin, relative to
+        max(1e-3, |b|)). The first program's optimum is degenerate in every cell that
+        a.x(T) does not see, and the vertex HiGHS returned there decided, from one CPU
+        to another, whether the simulated run kept the rows that the linear flows see
+        only approximately. (The second program takes several times as long: 3 s of
+        the mission's.)"""
         b = self.b - np.maximum(shift, 0.0)
         rows = {"A_ub": self.A, "b_ub": b} if b.size else {}
-        found = linprog(self.objective, **rows, bounds=(-1.0, 1.0), method="highs")
+        if self.last is None or not np.array_equal(self.last[0], b):
+            self.last = (b, linprog(self.objective, **rows, bounds=(-1.0, 1.0),
+                                    method="highs"))
+        found = self.last[1]                  # the robust call follows the plain one
         if found.status != 0:
             return None
         best = self.value - found.fun
-        if best <= limit or not b.size:
+        if not robust or best <= limit or not b.size:
             return found.x
         goal = limit + 0.5 * (best - limit)
         width = self.objective.size
