@@ -213,7 +213,9 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
                                    program.samples, states)
                 if status != "blocked":
                     break
-            shift = program.shift(xi, states) if status == "blocked" else None
+            if xi is None or status != "blocked":
+                break
+            shift = program.shift(xi, states)
             if shift is None:
                 break
     if status != "found":
