@@ -481,18 +481,24 @@ def check_deadlock_free(model: Model, prop: Property) -> Result:
                    method=method)
 
 
-def _carries(edge: ProductEdge, required: set, kripke: _Kripke, predicate) -> bool:
-    """The step of the edge's chain that enters the predicate's modes is taken on a
-    required event, whichever way it is taken: a move whose trigger reads a driver
-    received one, or an external trigger all of whose values are required (``on {go,
-    fault}`` may be taken on go). An event of a later step of the chain comes after
-    the predicate holds."""
-    for step in edge.chain or (edge,):
-        if kripke.holds(predicate, step.target):
-            return any(m.edge.trigger is not None
-                       and ({m.received} if m.received else set(m.edge.trigger.values))
-                       <= required for m in step.moves)
-    return False
+def _entries(steps, kripke: _Kripke, predicate) -> list[ProductEdge]:
+    """The steps (of an edge's chain of urgent edges, or of an initial chain) that
+    enter the predicate's modes from outside them. A transient mode of a chain, left at
+    the instant it is entered, is entered too: a chain that passes through the
+    predicate's modes and out again enters them (an audit of 2026-12-22: such a chain
+    was never examined, and `requires go` was proved of a step taken on run)."""
+    return [step for step in steps if kripke.holds(predicate, step.target)
+            and not kripke.holds(predicate, step.source)]
+
+
+def _carries(step: ProductEdge, required: set) -> bool:
+    """The step is taken on a required event, whichever way it is taken: a move whose
+    trigger reads a driver received one, or an external trigger all of whose values
+    are required (``on {go, fault}`` may be taken on go). An event of a later step of
+    the chain comes after the predicate holds."""
+    return any(m.edge.trigger is not None
+               and ({m.received} if m.received else set(m.edge.trigger.values)) <= required
+               for m in step.moves)
 
 
 def check_entering(model: Model, prop: Property) -> Result:
@@ -503,14 +509,25 @@ def check_entering(model: Model, prop: Property) -> Result:
         return empty
     required = set(prop.events)
     inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
-    at_start = [m for m in product.initial if m in inside]
+    at_start = [m for m in product.initial if m in inside] + [
+        raw for m in product.initial for raw, _chain in product.initial_chains[m]
+        if raw != m and kripke.holds(prop.predicate, raw)]   # left at once, by a chain
     if at_start:
         return _result(model, prop, Verdict.VIOLATED, start, f"{note}; the system starts in "
                        f"{_labels(at_start[:1])}, where the predicate already holds",
                        {"kind": "initial mode", "modes": _path_json(product, at_start[:1])},
                        method=method)
-    bad = [e for e in product.edges if e.source not in inside and e.target in inside
-           and not _carries(e, required, kripke, prop.predicate)]
+    bad = [e for e in product.edges
+           if any(not _carries(step, required)
+                  for step in _entries(e.chain or (e,), kripke, prop.predicate))]
+    at_once = [m for m in product.initial for _raw, chain in product.initial_chains[m]
+               if any(not _carries(step, required)
+                      for step in _entries(chain, kripke, prop.predicate))]
+    if at_once and not bad:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; a chain of urgent "
+                       f"edges at time 0 into {_labels(at_once[:1])} passes through it "
+                       f"without {', '.join(sorted(required))}; whether Init lets it be "
+                       "taken is not decided here", method=method)
     if not bad:
         return _result(model, prop, Verdict.PROVED, start, f"{note}; every edge of the "
                        f"abstraction that enters it carries {', '.join(sorted(required))}",

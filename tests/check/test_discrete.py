@@ -694,3 +694,45 @@ automaton N {
 system S = D || A || N {"""))
     (result,) = check_file(path)
     assert result.verdict is Verdict.PROVED, result.message
+
+
+PASS_THROUGH = """\
+automaton Sup {
+  input event ext : {go};
+  output event cmd : {run};
+  mode Idle { }
+  mode Busy { output { cmd = run; } }
+  initial Idle { }
+  edge Idle -> Busy on go;
+}
+automaton Act {
+  input event cmd : {run};
+  mode off { }
+  mode g { }
+  mode on_ { }
+  initial off { }
+  edge off -> g on run;
+  edge g -> on_ on run;
+}
+system S = Sup || Act;
+property on_go on S: entering Act in g requires go;
+property on_run on S: entering Act in g requires run;
+"""
+
+
+def test_a_chain_that_passes_through_the_modes_enters_them(tmp_path):
+    """Act enters g on run and leaves it at once (g -> on_ is urgent): the collapsed edge
+    ends in on_, but its chain enters g on run, not on go (`requires go` was proved:
+    an audit of 2026-12-22). A system that starts in such a transient g starts in it."""
+    path = tmp_path / "through.hhv"
+    path.write_text(PASS_THROUGH)
+    found = {r.property: r for r in check_file(path)}
+    assert found["on_go"].verdict is Verdict.VIOLATED, found["on_go"].message
+    assert found["on_run"].verdict is Verdict.PROVED, found["on_run"].message
+    path.write_text(PASS_THROUGH.replace("mode Idle { }\n", "")
+                    .replace("initial Idle { }", "initial Busy { }")
+                    .replace("  edge Idle -> Busy on go;\n", "")
+                    .replace("initial off { }", "initial g { }"))
+    found = {r.property: r for r in check_file(path)}
+    assert found["on_run"].verdict is Verdict.VIOLATED, found["on_run"].message
+    assert "(Busy, g)" in found["on_run"].message
