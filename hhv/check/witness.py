@@ -876,6 +876,9 @@ def avoiding_run(mode: PathMode, x0: np.ndarray, edges, goal, until_s: float
         if sol is None or _meets_goal(regions, sol, t):
             return None
         if sol.status == 0:
+            end = sol.y[:, -1]
+            if np.any(mode.b - mode.H @ end <= 1e-9 * np.maximum(1.0, np.abs(mode.b))):
+                return None    # at an invariant's bound at T: a forced jump may be due by T
             return {"entries": entries, "end_s": until_s, "ends": "horizon"}
         hit = next(i for i, times in enumerate(sol.t_events) if times.size)
         if hit >= len(mode.b):

@@ -138,3 +138,22 @@ automaton A {
     result = found["low"]
     if result.witness is not None:
         assert result.witness["initial_state"][0] < 1.0
+
+
+def test_a_run_forced_into_the_goal_at_the_horizon_does_not_avoid_it(tmp_path):
+    """x reaches 2 at t = 2, where the invariant x <= 2 forces the jump into m2: every
+    run is in m2 at t = 2, within the bound. The simulated run entered m1 one rounding
+    error late, reached T at x just below 2, and was taken as staying out (a false
+    `violated`, an audit of 2026-12-22); at an invariant's bound at T it is not."""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x; state t;
+  mode m0 { flow { der(x) = 0; der(t) = 1; } inv { t <= 1; } }
+  mode m1 { flow { der(x) = 1; der(t) = 1; } inv { x <= 2; } }
+  mode m2 { flow { der(x) = 0; der(t) = 1; } }
+  initial m0 { x in point(1); t in point(0); }
+  edge m0 -> m1 when t >= 1;
+  edge m1 -> m2 when x >= 2;
+}
+""" + TAIL + "property s9 on S: eventually A in m2 within 2;\n")
+    assert found["s9"].verdict is not Verdict.VIOLATED, found["s9"].message
