@@ -608,8 +608,8 @@ class _Program:
         max(1e-3, |b|)). The first program's optimum is degenerate in every cell that
         a.x(T) does not see, and the vertex HiGHS returned there decided, from one CPU
         to another, whether the simulated run kept the rows that the linear flows see
-        only approximately. (The second program takes several times as long: 3 s of
-        the mission's.)"""
+        only approximately. (The second program costs another LP, about 0.9 s on the
+        mission's `speed` witness, and its caller another simulated run.)"""
         b = self.b - np.maximum(shift, 0.0)
         rows = {"A_ub": self.A, "b_ub": b} if b.size else {}
         if self.last is None or not np.array_equal(self.last[0], b):
@@ -627,9 +627,9 @@ class _Program:
         cost[-1] = -1.0                               # the margin s, largest
         A = np.block([[self.A, self.scales[:, None]],
                       [self.objective[None, :], np.zeros((1, 1))]])
-        robust = linprog(cost, A_ub=A, b_ub=np.append(b, self.value - goal),
+        safest = linprog(cost, A_ub=A, b_ub=np.append(b, self.value - goal),
                          bounds=[(-1.0, 1.0)] * width + [(0.0, 1.0)], method="highs")
-        return robust.x[:width] if robust.status == 0 else found.x
+        return safest.x[:width] if safest.status == 0 else found.x
 
     def plan(self, xi: np.ndarray) -> list:
         """The cells (from, to, xi) per visit; the centre disturbance after T."""
@@ -753,7 +753,7 @@ def _nearly_enabled(edge, target: PathMode, x: np.ndarray, after: np.ndarray) ->
     """Whether the edge's guard at x and its target's invariant at ``after`` hold with
     every row read as closed and 1e-9 (relative) of room: the reading on the other
     side of :func:`_guard_holds`, for the claim that no edge can be taken (a target's
-    strict row t < 1 + 1e-10 holds at t = 1, which the strict reading refuses)."""
+    strict row t < 1 + 1e-13 holds at t = 1, which the strict reading refuses)."""
     rows = [(h, b) for h, b in edge.guard] + list(zip(target.H, target.b))
     states = [x] * len(edge.guard) + [after] * target.b.size
     return all(float(h @ y) <= b + 1e-9 * max(1.0, abs(b)) for (h, b), y in zip(rows, states))
@@ -783,8 +783,8 @@ def _guard_holds(edge, x: np.ndarray) -> bool:
 
 def _awaited(edge, x: np.ndarray) -> list:
     """The rows of the edge's guard that fail at x, as the event of a late jump aims at
-    them: a closed row at its bound, a strict one twice its rounding (:func:`_slack`)
-    inside it. The rows that hold at x are left to :func:`_guard_holds` at the event:
+    them: a closed row at its bound, a strict one 2e-9 (relative) inside it, well past
+    the rounding that :func:`_slack` allows. The rows that hold at x are left to :func:`_guard_holds` at the event:
     two rows that meet their bounds at the same instant (the zigzag's last leg and the
     task ending together) make the largest excess of all rows touch 0 without
     crossing it, which no event sees. Aiming at the bound itself rather than at its
