@@ -84,8 +84,9 @@ def _result(model, prop, verdict, start, message, margin=None, certificate=None,
             witness=None, method=METHOD) -> Result:
     method += " (small-angle model)" if prop.linearised else ""
     if prop.linearised:
-        message += ("; this is about the small-angle model (sines and cosines at zero "
-                    "arguments), an approximation of the spec's flows")
+        message += ("; this is about the small-angle model (the flows' first-order "
+                    "Taylor polynomial at zero states), an approximation of the spec's "
+                    "flows")
     return Result(str(model.root), prop.system, prop.name, verdict, method,
                   time.perf_counter() - start, message, margin, witness, (), certificate)
 
@@ -321,7 +322,7 @@ class _Mode:
     def linear(self, ranges: dict | None) -> LinearMode:
         """The mode's linear flow: exact when it has no atoms; else the enclosure's
         linear part plus its remainder box over ``ranges`` (None: no remainder,
-        the small-angle model)."""
+        every atom at its value at zero states)."""
         if self.enclosure is None:
             return LinearMode(self.name, self.A, self.U, self.invariant)
         n = self.A.shape[0]
@@ -368,7 +369,7 @@ def _enclosed_reach(modes: list[_Mode], edges, initial, horizon, step, probe,
                     probe_ranges: dict):
     """Reachability with the nonlinear atoms enclosed, by assume-guarantee rounds.
 
-    Round 0 is ``probe``, the small-angle model's flowpipe (no remainder), with the
+    Round 0 is ``probe``, the flowpipe with every atom at zero (no remainder), with the
     ranges ``probe_ranges`` (:func:`_all_ranges` of it). Each later
     round assumes
     ranges for the enclosure's forms in every mode (the last round's, widened)
@@ -460,9 +461,12 @@ system read their bounds from it."""
 
 
 def _small_angle(mode: _Mode) -> tuple[np.ndarray, Zonotope]:
-    """(A, U) of the mode's flow with its atoms at zero arguments."""
-    linear = mode.linear(None)
-    return linear.A, linear.U
+    """(A, U) of the small-angle model of the mode's flow: its first-order Taylor
+    polynomial at zero states (:meth:`FlowEnclosure.taylor`)."""
+    if mode.enclosure is None:
+        return mode.A, mode.U
+    A, c = mode.enclosure.taylor(mode.A.shape[0])
+    return mode.A + A, Zonotope(mode.U.c + c, mode.U.G)
 
 
 def _requirement_rows(model: Model, linear: "_Linearised") -> list[np.ndarray]:
@@ -495,10 +499,11 @@ def _requirement_rows(model: Model, linear: "_Linearised") -> list[np.ndarray]:
 class _Analysis:
     """The reachability of a system's product for one horizon and step.
 
-    ``probe`` is the flowpipe of the small-angle model (every atom at zero
-    arguments): exact when the flows have no atoms, else round 0 of the
-    assume-guarantee iteration, which guides the witness search. The enclosed
-    rounds are run on demand, once (:meth:`enclosed`)."""
+    ``probe`` is the flowpipe with every atom at its value at zero states (for
+    Omega(Theta) v, whose sines multiply states, the small-angle model): exact when
+    the flows have no atoms, else round 0 of the assume-guarantee iteration, which
+    guides the witness search. The enclosed rounds are run on demand, once
+    (:meth:`enclosed`)."""
 
     modes: list[_Mode]
     edges: list
@@ -544,12 +549,13 @@ class _Analysis:
         """Every atom's argument range over the probe's sets contains the argument's
         value at zero states.
 
-        Then every run of the small-angle model is a run of each enclosed round's
-        linear system: along it, the difference of the small-angle flow from the
+        Then every run of round 0's model (every atom at its value at zero) is a run
+        of each enclosed round's linear system: along it, the difference of its flow
+        from the
         round's linear part is sum_m (m(0) - c_m) l_m(x), and m(0) - c_m lies in the
         interval of m - c_m over the assumed ranges (which contain the probe's), so
         the term lies in the remainder box. The rounds' sets, computed by the same
-        algorithm, then contain the small-angle runs, and where the probe's sets
+        algorithm, then contain round 0's runs, and where the probe's sets
         already pass a limit, :func:`check_always` does not run the rounds. That is a
         rule to save time: it can turn a proof into unknown (the probe is an
         over-approximation too), never the other way."""
@@ -569,8 +575,8 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
     they are also rows of an invariant (the paper's Inv_R is both): with them, a
     property would hold only because the semantics blocks the behaviours that break
     it. Without them the sets over-approximate the semantics, so a proof stays sound.
-    ``small_angle``: the sines and cosines at
-    zero arguments, nothing enclosed (``always ... linearised``)."""
+    ``small_angle``: the small-angle model, nothing enclosed (``always ...
+    linearised``)."""
     key = (id(model), linear.system.name, horizon, step, small_angle)
     cached = _CACHE.get(key)
     if cached is not None and cached[0] is model:
@@ -604,7 +610,7 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
                      for m in modes]
         linears = [m.linear(None) for m in modes]
     except Unbounded as reason:
-        raise _Unsupported(f"the flow at zero arguments: {reason}") from None
+        raise _Unsupported(f"the flow at zero states: {reason}") from None
     try:
         with np.errstate(over="ignore", invalid="ignore"):    # NotFinite tells
             probe = reach_hybrid(linears, edges, initial, horizon, step,
@@ -831,22 +837,25 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{witness['mode']} (value {witness['value']:.4g}, limit "
                        f"{witness['limit']:.4g}): {_replayed(prop)}",
                        witness["limit"] - witness["value"], witness=witness)
-    # without sound sets, the report still gives the small-angle model's bounds: labelled
-    # as that approximation, never as a certificate
-    small_angle = {"small_angle_model": {"constraints": report, "note": "bounds of the "
-                                         "small-angle model's sets, an approximation of the "
+    # without sound sets, the report still gives round 0's bounds: labelled as that
+    # approximation, never as a certificate
+    small_angle = {"small_angle_model": {"constraints": report, "note": "bounds of round "
+                                         "0's sets, with every sine and cosine at its value "
+                                         "at zero states (for sines and cosines that "
+                                         "multiply states, as in Omega(Theta) v, the "
+                                         "small-angle model), an approximation of the "
                                          "flows: evidence of nothing about the model"}}
     if skipped is not None:
         text, excess, entry = skipped
         return _result(model, prop, Verdict.UNKNOWN, start,
-                       f"{text}: the small-angle model's sets already pass the limit by "
-                       f"{excess:.4g}{_place(entry)}. Every argument of a sine or cosine "
-                       "ranges over its value at zero states there, so the enclosure's sets "
-                       "would contain every run of the small-angle model; its rounds were "
-                       "not run. No simulated witness of a violation was found. The sets "
-                       "over-approximate; smaller disturbance bounds or initial sets shrink "
-                       "them. The certificate gives the small-angle bound of each "
-                       "constraint, with its mode and time",
+                       f"{text}: the sets with every sine and cosine at zero (round 0) "
+                       f"already pass the limit by {excess:.4g}{_place(entry)}. Every "
+                       "argument of a sine or cosine ranges over its value at zero states "
+                       "there, so the enclosure's sets would contain every run of round "
+                       "0's model; its rounds were not run. No simulated witness of a "
+                       "violation was found. The sets over-approximate; smaller "
+                       "disturbance bounds or initial sets shrink them. The certificate "
+                       "gives round 0's bound of each constraint, with its mode and time",
                        certificate=small_angle)
     if flowpipe is None:
         return _result(model, prop, Verdict.UNKNOWN, start,
@@ -854,9 +863,9 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"assume-guarantee rounds: {why}. The remainder depends on "
                        "these ranges: smaller ones (smaller disturbance bounds or initial "
                        "sets) shrink it; no simulated witness of a violation was found. "
-                       "The certificate gives the small-angle model's bound of each "
-                       "constraint; `linearised` checks that model instead, as a named "
-                       "approximation",
+                       "The certificate gives the bound of each constraint over the sets "
+                       "with every sine and cosine at zero (round 0); `linearised` checks "
+                       "the small-angle model instead, as a named approximation",
                        certificate=small_angle)
     certificate = _certificate(flowpipe, step, rounds, report)
     if not flowpipe.complete:
@@ -1233,7 +1242,8 @@ def check_never(model: Model, prop: Property) -> Result:
     if skipped is not None:
         region, (piece, k) = skipped
         return _result(model, prop, Verdict.UNKNOWN, start,
-                       f"the small-angle model's sets already meet {region.text} in "
+                       f"the sets with every sine and cosine at zero (round 0) already "
+                       f"meet {region.text} in "
                        f"{piece.mode}, {_span_text(piece, k)} after entering it, "
                        "and every argument of a sine or cosine ranges "
                        "over its value at zero states, so the enclosure's rounds were not "

@@ -130,8 +130,8 @@ class Property:
     analysis parameters, None when the spec leaves them to the tool.
     ``events`` are the events of ``entering ... requires``; ``loop`` is the closed
     loop of ``hinf``, ``bounded`` and ``stable_switching``. ``linearised`` (always)
-    replaces the sines and cosines of the flows by their values at zero arguments,
-    the small-angle model: an approximation, named in the verdict.
+    replaces the flows by their first-order Taylor polynomials at zero states, the
+    small-angle model: an approximation, named in the verdict.
     """
 
     name: str

@@ -38,6 +38,8 @@ from hhv.model.expr import AffineForm, Atom, AtomPolynomial
 
 _INTERVAL = {"sin": iv.sin, "cos": iv.cos, "tan": iv.tan, "exp": iv.exp, "sqrt": iv.sqrt}
 _POINT = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "sqrt": np.sqrt}
+_DERIVATIVE = {"sin": np.cos, "cos": lambda t: -np.sin(t), "tan": lambda t: 1 + np.tan(t) ** 2,
+               "exp": np.exp, "sqrt": lambda t: 0.5 / np.sqrt(t)}
 
 
 class NotEnclosable(Exception):
@@ -226,6 +228,35 @@ class FlowEnclosure:
                 A[rows] += factor * coefficient.matrix(self.layout)
                 c[rows] += factor * coefficient.constant[:, 0]
         return A, c
+
+    def taylor(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(A, c) of the first-order Taylor polynomial at zero states of the polynomial
+        rows: each term m(x) l_m(x) becomes m(0) l_m(x) + l_m(0) grad m(0).x, so that
+        der(p) = sin(th) becomes th, and sin(th) v (v a state) becomes 0. Unbounded
+        where an atom or its derivative is not finite at zero (sqrt(x) at x = 0)."""
+        centre = self.centre(None)
+        A, c = self.linear_part(n, centre)
+        for offset, polynomial in self.polynomials.items():
+            for monomial, coefficient in polynomial.terms.items():
+                if not monomial or not np.any(coefficient.constant):
+                    continue
+                grad = np.zeros(n)      # the product rule, position by position
+                for i, atom in enumerate(monomial):
+                    others = [centre[b] for j, b in enumerate(monomial) if j != i]
+                    grad += float(np.prod(others)) * self._gradient(atom)
+                rows = slice(offset, offset + coefficient.rows)
+                A[rows] += np.outer(coefficient.constant[:, 0], grad)
+        return A, c
+
+    def _gradient(self, atom: Atom) -> np.ndarray:
+        """The gradient of the atom at zero states."""
+        form, s = self.arguments[atom]
+        with np.errstate(all="ignore"):
+            slope = float(_DERIVATIVE[atom.function](s * form.b))
+        if not np.isfinite(slope):
+            raise Unbounded(f"the derivative of {atom.function} at {s * form.b:.4g} "
+                            "(zero states) is not a finite number")
+        return slope * s * form.a
 
     def remainder(self, n: int, centre: dict[Atom, float], ranges) -> tuple[np.ndarray,
                                                                              np.ndarray]:

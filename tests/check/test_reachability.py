@@ -135,7 +135,7 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
         assert result.verdict is Verdict.UNKNOWN
         assert "did not close" in result.message and "x_out[3]" in result.message
         assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in result.message
-        assert "`linearised` checks that model instead" in result.message
+        assert "`linearised` checks the small-angle model instead" in result.message
         rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
         assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) < 0
     worst = max(found["attitude"].certificate["small_angle_model"]["constraints"],
@@ -160,8 +160,8 @@ property bounded on S: always abs(A.y) < 4 with { horizon = 10 [s]; step = 0.01 
 
 
 def test_an_enclosure_that_does_not_close_is_unknown(tmp_path):
-    """y' = sin(y)/2 + d drifts away from 0 towards pi (below 4, truly). The
-    small-angle model keeps y within 0.2, but each round's remainder widens the range
+    """y' = sin(y)/2 + d drifts away from 0 towards pi (below 4, truly). Round 0's
+    sets (sin(y) at 0) keep y within 0.2, but each round's remainder widens the range
     of y: the rounds stop, and the verdict is unknown with the argument that grew."""
     path = tmp_path / "growing.hhv"
     path.write_text(GROWING)
@@ -501,6 +501,47 @@ def test_the_enclosure_never_proves_what_only_the_small_angle_model_satisfies(tm
     slow = found["slow"]
     assert slow.verdict is Verdict.PROVED and "assume-guarantee" in slow.message
     assert 0 < slow.margin < 2 - 2 * (1 - np.cos(1.5)) + 1e-6
+
+
+TAYLOR = """\
+automaton A {
+  state p;
+  state q;
+  state th [rad];
+  mode m { flow { der(p) = sin(th); der(q) = 2 * cos(th + 1); der(th) = 0; } }
+  initial m { p in point(0); q in point(0); th in point(0.3); }
+}
+automaton B {
+  mode n { }
+  initial n { }
+}
+system S = A || B;
+property sine_small on S: always A.p < 0.25 linearised with { horizon = 1 [s]; };
+property sine_large on S: always A.p < 0.35 linearised with { horizon = 1 [s]; };
+property offset_small on S: always A.q < 0.56 linearised with { horizon = 1 [s]; };
+property offset_large on S: always A.q < 0.6 linearised with { horizon = 1 [s]; };
+"""
+
+
+def test_the_small_angle_model_is_the_first_order_taylor_polynomial_at_zero(tmp_path):
+    """`linearised` takes sin(th) as th and 2 cos(th + 1) as 2 cos 1 - 2 sin(1) th: with
+    th = 0.3, p grows at 0.3 and q at 2 cos 1 - 0.6 sin 1 = 0.5757 per second. Taking every
+    atom at its value at zero instead (hhv before 2026-12-22) kept p at 0 and took q to
+    2 cos 1 = 1.08, which proved sine_small and refuted offset_large."""
+    path = tmp_path / "taylor.hhv"
+    path.write_text(TAYLOR)
+    found = {r.property: r for r in check_file(path)}
+    q = 2 * np.cos(1) - 0.6 * np.sin(1)
+    assert found["sine_small"].verdict is Verdict.VIOLATED
+    assert found["sine_small"].witness["time_s"] == pytest.approx(0.25 / 0.3, abs=1e-4)
+    assert found["sine_large"].verdict is Verdict.PROVED
+    assert found["sine_large"].margin == pytest.approx(0.05, abs=1e-3)
+    assert found["offset_small"].verdict is Verdict.VIOLATED
+    assert found["offset_small"].witness["time_s"] == pytest.approx(0.56 / q, abs=1e-4)
+    assert found["offset_large"].verdict is Verdict.PROVED
+    assert found["offset_large"].margin == pytest.approx(0.6 - q, abs=1e-3)
+    for result in found.values():
+        assert "small-angle" in result.method
 
 
 HOVER = """\
