@@ -127,20 +127,84 @@ def _text(op: _Op) -> str:
 # the Kripke structure and the labelling algorithm
 
 
-class _Kripke:
-    """Modes of the collapsed product; successors include the mode itself (time)."""
+@dataclass(frozen=True)
+class _Pass:
+    """A transient mode as a state of a run: the product is in ``mode`` for an instant,
+    on the way of a chain of urgent edges. ``chain`` names the chain: the index of the
+    collapsed product edge whose chain passes here, or ("init", m, j) for the j-th
+    initial chain into the initial mode m (:attr:`Product.initial_chains`); ``step``
+    is the place in it (0: the chain's first transient mode)."""
 
-    def __init__(self, product: Product):
+    mode: ModeTuple
+    chain: object
+    step: int
+
+
+def _mode_of(node) -> ModeTuple:
+    return node.mode if isinstance(node, _Pass) else node
+
+
+def _key(node) -> tuple:
+    """A total order of nodes: modes as tuples, then the passes through them."""
+    if isinstance(node, _Pass):
+        return (node.mode, 1, str(node.chain), node.step)
+    return (node, 0, "", 0)
+
+
+class _Kripke:
+    """Modes of the collapsed product; successors include the mode itself (time).
+
+    With ``passes``, the transient modes are states too (docs/composition.md 4): each
+    chain of urgent edges, which the collapsed product joins into one edge, is a path
+    through one :class:`_Pass` node per transient mode on its way, with no self-loop
+    (no time passes there), and an initial chain starts at its raw initial mode. This
+    is the hybrid time domain's reading, in which a run is in a mode for an instant
+    (UPPAAL's committed locations): `AG not P` fails when a chain passes through P."""
+
+    def __init__(self, product: Product, passes: bool = False):
         self.product = product
-        self.nodes = list(product.modes)
+        self.nodes: list = list(product.modes)
         self.index = {name: i for i, name in enumerate(product.components)}
-        self.succ: dict[ModeTuple, set[ModeTuple]] = {m: {m} for m in self.nodes}
-        self.pred: dict[ModeTuple, set[ModeTuple]] = {m: {m} for m in self.nodes}
-        self.edges: dict[tuple[ModeTuple, ModeTuple], list[ProductEdge]] = {}
-        for edge in product.edges:
-            self.succ[edge.source].add(edge.target)
-            self.pred[edge.target].add(edge.source)
+        self.succ: dict = {m: {m} for m in self.nodes}
+        self.pred: dict = {m: {m} for m in self.nodes}
+        self.edges: dict[tuple, list[ProductEdge]] = {}
+        self.initial: list = list(product.initial)
+        for i, edge in enumerate(product.edges):
+            steps = edge.chain or (edge,)
+            if passes and len(steps) > 1:
+                self._thread(edge.source, [_Pass(step.target, i, k)
+                                           for k, step in enumerate(steps[:-1])],
+                             edge.target)
+                continue
+            self._link(edge.source, edge.target)
             self.edges.setdefault((edge.source, edge.target), []).append(edge)
+        if passes:
+            self.initial = []
+            for mode in product.initial:
+                for j, (raw, chain) in enumerate(product.initial_chains[mode]):
+                    if not chain:
+                        first = mode
+                    else:
+                        stops = [raw] + [step.target for step in chain[:-1]]
+                        way = [_Pass(m, ("init", mode, j), k) for k, m in enumerate(stops)]
+                        self._thread(None, way, mode)
+                        first = way[0]
+                    if first not in self.initial:
+                        self.initial.append(first)
+
+    def _link(self, source, target) -> None:
+        for node in (source, target):
+            if node not in self.succ:
+                self.nodes.append(node)
+                self.succ[node], self.pred[node] = set(), set()
+        self.succ[source].add(target)
+        self.pred[target].add(source)
+
+    def _thread(self, source, way: list, target) -> None:
+        """Nodes ``way`` in a row from ``source`` (None: none) to ``target``."""
+        chain = ([source] if source is not None else []) + way + [target]
+        for before, after in zip(chain, chain[1:]):
+            self._link(before, after)
 
     def holds(self, predicate, mode: ModeTuple) -> bool:
         if isinstance(predicate, ModePredicate):
@@ -156,9 +220,9 @@ class _Kripke:
     def sat(self, op: _Op) -> set[ModeTuple]:
         every = set(self.nodes)
         if op.kind == "atom":
-            return {m for m in self.nodes if self.holds(op.atom, m)}
+            return {m for m in self.nodes if self.holds(op.atom, _mode_of(m))}
         if op.kind == "natom":
-            return {m for m in self.nodes if not self.holds(op.atom, m)}
+            return {m for m in self.nodes if not self.holds(op.atom, _mode_of(m))}
         sets = [self.sat(a) for a in op.args]
         if op.kind == "and":
             return set.intersection(*sets)
@@ -229,7 +293,7 @@ class _Kripke:
                 return path[::-1]
             if mode not in through:
                 continue
-            for after in sorted(self.succ[mode] - {mode}):
+            for after in sorted(self.succ[mode] - {mode}, key=_key):
                 if after not in parent:
                     parent[after] = mode
                     queue.append(after)
@@ -324,12 +388,14 @@ def _reached(run: dict) -> str:
     return f" (it enters {run['run'][-1]['mode']} at t = {run['run'][-1]['from_s']:.4g} s)"
 
 
-def _path_json(product: Product, path: list[ModeTuple]) -> list[dict]:
-    return [dict(zip(product.components, mode)) for mode in path]
+def _path_json(product: Product, path: list) -> list[dict]:
+    return [dict(zip(product.components, _mode_of(mode))) for mode in path]
 
 
-def _labels(path: list[ModeTuple]) -> str:
-    return " -> ".join("(" + ", ".join(m) + ")" for m in path)
+def _labels(path: list) -> str:
+    """The modes of a path; a transient one (a :class:`_Pass`) is marked "at once"."""
+    return " -> ".join("(" + ", ".join(_mode_of(m)) + (", at once)" if isinstance(m, _Pass)
+                                                       else ")") for m in path)
 
 
 # ---------------------------------------------------------------------------------------
@@ -365,6 +431,32 @@ def _abstraction_note(product: Product) -> str:
             f"{len(product.edges)} edges, of {product.full_size} mode tuples")
 
 
+def _at_instants(product: Product, prop: Property, op: _Op, universal: bool) -> str:
+    """A note when the verdict that the graph decides (a universal formula proved, an
+    existential one refuted) is the other way round if the transient modes count as
+    states: the instants inside chains of urgent edges, which a run passes through
+    without time passing (UPPAAL's committed locations; docs/composition.md 4). The
+    verdict is about the modes where time passes, as the paper's Figure 14 reads its
+    product; "" when both readings agree."""
+    kripke = _Kripke(product, passes=True)
+    sat = kripke.sat(op)
+    failing = [m for m in kripke.initial if m not in sat]
+    if universal and failing:
+        found = kripke.witness(_nnf(prop.predicate, positive=False), failing[0])
+        path = found[0] if found else failing[:1]
+        return ("; it holds in every mode where time passes, not at every instant: a run "
+                f"passes through {_labels(path[-1:])} without time passing there, where it "
+                f"fails (by {_labels(path)}). UPPAAL's reading counts such an instant as a "
+                "state (a committed location); the verdict is about the modes over time")
+    if not universal and not failing:
+        found = kripke.witness(op, kripke.initial[0])
+        path = f" (by {_labels(found[0])})" if found else ""
+        return ("; it holds if the instants inside chains of urgent edges count as states"
+                f"{path}, as in UPPAAL's reading (committed locations); the verdict is "
+                "about the modes over time, in which a run is never in such a mode")
+    return ""
+
+
 def check_ctl(model: Model, prop: Property) -> Result:
     start = time.perf_counter()
     system, product, kripke, note, method = _setup(model, prop, "CTL")
@@ -379,20 +471,22 @@ def check_ctl(model: Model, prop: Property) -> Result:
                        "neither direction", method=method)
     universal = quantifiers != {"E"}
     sat = kripke.sat(op)
-    failing = [m for m in product.initial if m not in sat]
+    failing = [m for m in kripke.initial if m not in sat]
     if universal and not failing:
         return _result(model, prop, Verdict.PROVED, start, f"{note}; holds on every path of "
-                       "the abstraction, which contains every run", method=method)
+                       "the abstraction, which contains every run"
+                       f"{_at_instants(product, prop, op, universal)}", method=method)
     if not universal and failing:
         return _result(model, prop, Verdict.VIOLATED, start, f"{note}; no path of the "
                        "abstraction, which contains every run, satisfies it from "
                        f"{_labels(failing[:1])} (the certificate is the exhaustive search; "
-                       "no single run can show it)", method=method)
+                       "no single run can show it)"
+                       f"{_at_instants(product, prop, op, universal)}", method=method)
     # a path that possibly is a counterexample (universal) or witnesses (existential:
     # one from each initial mode)
     search = _nnf(prop.predicate, positive=not universal)
     paths: list[list[ModeTuple]] | None = []
-    for mode in failing[:1] if universal else product.initial:
+    for mode in failing[:1] if universal else kripke.initial:
         found = kripke.witness(search, mode)
         if found is None:
             paths = None

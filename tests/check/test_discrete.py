@@ -246,6 +246,51 @@ def test_case_study_properties(mission, formation, specs_dir):
         assert result.method != "" and result.message
 
 
+PASSING = """\
+automaton A {
+  state x;
+  input event b : {n1, n2};
+  output event a = mode;
+  mode m1 { flow { der(x) = 0; } }
+  mode m2 { flow { der(x) = 0; } }
+  mode m3 { flow { der(x) = 0; } }
+  initial m1 { x in point(0); }
+  edge m1 -> m2 when x <= 1;
+  edge m2 -> m3 on n2;
+}
+automaton B {
+  input event a : {m1, m2, m3};
+  output event b = mode;
+  mode n1 { }
+  mode n2 { }
+  initial n1 { }
+  edge n1 -> n2 on m2;
+}
+system S = A || B;
+property ag on S: ctl AG not A in m2;
+property ef on S: ctl EF A in m2;
+property ag_stable on S: ctl AG not (A in m3 and B in n1);
+"""
+
+
+def test_a_mode_passed_through_at_an_instant_is_named_where_the_readings_differ(tmp_path):
+    """A is in m2 only for an instant, while B reacts and A reacts to B. The verdicts are
+    about the modes where time passes (AG not m2 proved, EF m2 violated); UPPAAL counts
+    the instant as a state (a committed location), and the message says that its
+    reading gives the other verdict, with the path through (m2, n1). Where both
+    readings agree, nothing is added."""
+    path = tmp_path / "passing.hhv"
+    path.write_text(PASSING)
+    found = {r.property: r for r in check_file(path)}
+    assert found["ag"].verdict is Verdict.PROVED
+    assert "not at every instant" in found["ag"].message
+    assert "(m2, n1, at once)" in found["ag"].message
+    assert found["ef"].verdict is Verdict.VIOLATED
+    assert "count as states (by (m1, n1) -> (m2, n1, at once))" in found["ef"].message
+    assert found["ag_stable"].verdict is Verdict.PROVED
+    assert "instant" not in found["ag_stable"].message
+
+
 @pytest.mark.parametrize("text, code", [
     ("property p on S: ctl EF M.x >= 1;\n", Code.BAD_TEMPORAL),
     ("property p on S: entering M in b requires {nope};\n", Code.UNKNOWN_EVENT),
