@@ -59,7 +59,7 @@ from hhv.model.system import Model
 from hhv.reach.enclosure import FlowEnclosure, NotEnclosable, Unbounded
 from hhv.reach.hybrid import LinearEdge, LinearMode, _cuts, _rows, reach_hybrid, supports
 from hhv.reach.linear import DiscretisationError
-from hhv.sets import Box, NotFinite, Point, Zonotope, to_zonotope
+from hhv.sets import Box, CartesianProduct, NotFinite, Point, Zonotope, to_zonotope
 
 METHOD = "hybrid reachability (zonotopes)"
 LIVENESS = "simulated run (bounded liveness)"
@@ -512,9 +512,10 @@ class _Analysis:
     step: float
     probe: object
     starts: dict[str, list]
-    """The parts of Init in each initial mode that no edge at time 0 leads to (a
-    witness starts in one of them; the states entered through a chain at time 0 are
-    in ``initial`` only)."""
+    """The parts of Init in each initial mode that no edge at time 0 leads to, each the
+    product of its sets (:func:`_initial_parts`; a witness starts in one of them, at a
+    support vector; the states entered through a chain at time 0 are in ``initial``
+    only)."""
     _enclosed: tuple | None = None
     _zero_inside: bool | None = None
     _probe_ranges: dict | None = None
@@ -602,8 +603,8 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
         for raw, chain in product.initial_chains[mode]:
             regions = _entered(linear, raw, chain)
             initial += [(_mode_name(mode), region) for region in regions]
-            if not chain:
-                starts.setdefault(_mode_name(mode), []).extend(regions)
+            if not chain:       # a witness starts in Init itself, not in its hull
+                starts.setdefault(_mode_name(mode), []).extend(_initial_parts(linear, raw))
     try:
         if small_angle:
             modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts, m.exact)
@@ -755,9 +756,18 @@ def _prepared(model: Model, prop: Property, start: float, read):
 
 
 def _layout(linear: "_Linearised") -> dict:
-    """The stacked states and disturbances, named for a witness."""
+    """The stacked states and disturbances, named for a witness, and ``shapes``: for
+    each disturbance whose bound is not a box, (its first column of xi, its bound, the
+    bound's interval hull), so that a witness holds it at a support point of the bound
+    itself rather than at a corner of the hull."""
+    shapes, column = [], 0
+    for dim, bound in linear.disturbances.values():
+        if not isinstance(bound, Box) and dim:
+            shapes.append((column, bound, bound.interval_hull()))
+        column += dim
     return {"states": list(linear.states.items()),
-            "disturbances": [(name, dim) for name, (dim, _b) in linear.disturbances.items()]}
+            "disturbances": [(name, dim) for name, (dim, _b) in linear.disturbances.items()],
+            "shapes": shapes}
 
 
 def _replayed(prop: Property) -> str:
@@ -1034,20 +1044,25 @@ def _entered(linear: _Linearised, raw, chain) -> list[Zonotope]:
     return [Zonotope(jump.M @ z.c + jump.c, jump.M @ z.G) for z in cut if z is not None]
 
 
-def _initial_sets(linear: _Linearised, mode) -> list[Box]:
-    """Init in the product mode: one box per part of the union (a combination of the
-    components' `initial` declarations, :func:`initial_conditions`), the interval hull
-    of the part's sets."""
-    boxes = []
+def _initial_parts(linear: _Linearised, mode) -> list[CartesianProduct]:
+    """Init in the product mode: one set per part of the union (a combination of the
+    components' `initial` declarations, :func:`initial_conditions`), the product of
+    the part's sets in the order of the stacked states (a state with no set at 0)."""
+    parts = []
     for conditions in initial_conditions(linear.system, mode):
-        low, high = np.zeros(linear.n), np.zeros(linear.n)
-        for a, condition in zip(linear.system.components, conditions):
-            for state, bound in condition.sets.items():
-                o = linear.offsets[f"{a.name}.{state}"]
-                hull = (to_zonotope(bound) or bound).interval_hull()
-                low[o:o + hull.dim], high[o:o + hull.dim] = hull.low, hull.high
-        boxes.append(Box(low, high))
-    return boxes
+        declared = {f"{a.name}.{state}": bound
+                    for a, condition in zip(linear.system.components, conditions)
+                    for state, bound in condition.sets.items()}
+        names = sorted(linear.states, key=lambda name: linear.offsets[name])
+        parts.append(CartesianProduct([declared.get(name, Point(np.zeros(linear.states[name])))
+                                       for name in names]))
+    return parts
+
+
+def _initial_sets(linear: _Linearised, mode) -> list[Box]:
+    """Init in the product mode as boxes: the interval hull of each part of
+    :func:`_initial_parts` (the sets' starts; a witness starts in the part itself)."""
+    return [part.interval_hull() for part in _initial_parts(linear, mode)]
 
 
 @dataclass(frozen=True)

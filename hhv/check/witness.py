@@ -190,7 +190,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
         status, run = _run(path, edges, entries, nominal, row, x0, dt)
     earliest = 0.0 if aim is None or piece.delta == 0 else piece.span(aim)[0]
     plan, T, worst, chosen = worst_disturbance(linears, edges, entries, a, x0, span, dt,
-                                               earliest, initial)
+                                               earliest, initial, layout.get("shapes"))
     if status != "found":
         # from the initial state that makes a.x(T) largest, then (its jumps' guards may
         # not hold from there) from the centre of its initial set
@@ -472,8 +472,22 @@ def _entry_state(linears, edges, entries, x0, cell):
     return x
 
 
+def _bang(g: np.ndarray, shapes) -> np.ndarray:
+    """xi that makes g.xi largest: the sign of g, except over a disturbance whose bound
+    is not a box (``shapes``: (first column, bound, its interval hull)), where w =
+    centre + radius * xi is the bound's support vector along g / radius."""
+    xi = np.where(g >= 0, 1.0, -1.0)
+    for start, bound, hull in shapes or ():
+        cols = slice(start, start + bound.dim)
+        r = hull.radius
+        w = bound.support_vector(np.divide(g[cols], r, out=np.zeros(r.size), where=r > 0))
+        xi[cols] = np.divide(w - hull.center, r, out=np.zeros(r.size), where=r > 0)
+    return xi
+
+
 def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
-                      earliest: float = 0.0, initial: list | None = None):
+                      earliest: float = 0.0, initial: list | None = None,
+                      shapes: list | None = None):
     """The bang-bang disturbance over the whole run that makes a.x(T) largest for the
     linear flows, T (from the last entry, on the dt grid in (earliest, span]), and the
     initial state in the union of the sets ``initial`` (each with a support vector;
@@ -484,7 +498,8 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
     T = K dt is a.x_free(T) + sum_k<K |a Phi^k Gamma| + sum |a Phi^K W|, plus, for an
     initial state in a set S of ``initial`` rather than x0, at most rho(d, S) - d.x0
     with d = a Phi^K P; so every K is scored at the cost of a product with W; the cells
-    then take xi = sign of their adjoint's product with Gamma, the initial state is the
+    then take xi = sign of their adjoint's product with Gamma (a support point of a
+    bound that is not a box, ``shapes``: :func:`_bang`), the initial state is the
     support vector along d of the set where rho(d, S) is largest, and the disturbance
     is at its centre from T to span (the model's own flows may pass the limit later
     than their linear parts). Returns (plan, T, initial state, its set), the plan per
@@ -524,10 +539,10 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
         start = np.asarray(chosen.support_vector(d), dtype=float)
     last = np.zeros((K, Gamma.shape[1]))
     for k in range(K):                # the cell K-1-k sees a Phi^k Gamma
-        last[K - 1 - k] = np.where(powers[k] @ Gamma >= 0, 1.0, -1.0)
+        last[K - 1 - k] = _bang(powers[k] @ Gamma, shapes)
     plan = [[] for _ in linears]
     for j, s0, s1, W_c in reversed(blocks):
-        _append(plan[j], s0, s1, np.where(entry_row @ W_c >= 0, 1.0, -1.0))
+        _append(plan[j], s0, s1, _bang(entry_row @ W_c, shapes))
     for k in range(K):
         _append(plan[-1], entries[-1] + k * dt, entries[-1] + (k + 1) * dt, last[k])
     _append(plan[-1], entries[-1] + K * dt, entries[-1] + span, np.zeros(Gamma.shape[1]))

@@ -10,6 +10,7 @@ bounds; the reachability algorithms of :mod:`hhv.reach` for flowpipes.
 
 from hhv.sets.basic import (
     Box,
+    CartesianProduct,
     ConvexSet,
     Ellipsoid,
     HalfSpace,
@@ -21,5 +22,5 @@ from hhv.sets.basic import (
     to_zonotope,
 )
 
-__all__ = ["Box", "ConvexSet", "Ellipsoid", "HalfSpace", "NotFinite", "Point", "Polyhedron", "Zonotope",
+__all__ = ["Box", "CartesianProduct", "ConvexSet", "Ellipsoid", "HalfSpace", "NotFinite", "Point", "Polyhedron", "Zonotope",
            "intersect_each", "to_zonotope"]

@@ -387,6 +387,61 @@ class Ellipsoid(ConvexSet):
         return Ellipsoid(self.c + offset, self.Q)
 
 
+@dataclass(frozen=True, eq=False)
+class CartesianProduct(ConvexSet):
+    """S_1 x ... x S_k: the points whose consecutive blocks lie in the blocks' sets (a
+    spec's Init part, one set per state). Support functions, support vectors and
+    membership are exact, block by block; the image under a map is a zonotope when
+    every block is one, and otherwise not one of these sets."""
+
+    blocks: tuple[ConvexSet, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "blocks", tuple(self.blocks))
+
+    @property
+    def dim(self) -> int:
+        return sum(block.dim for block in self.blocks)
+
+    @property
+    def center(self) -> np.ndarray:
+        return np.concatenate([block.center for block in self.blocks] + [np.zeros(0)])
+
+    def _split(self, x) -> list[np.ndarray]:
+        x = self._direction(x)
+        cuts = np.cumsum([block.dim for block in self.blocks])[:-1]
+        return np.split(x, cuts)
+
+    def support_function(self, direction) -> float:
+        return float(sum(block.support_function(d)
+                         for block, d in zip(self.blocks, self._split(direction))))
+
+    def support_vector(self, direction) -> np.ndarray:
+        return np.concatenate([block.support_vector(d) for block, d in
+                               zip(self.blocks, self._split(direction))] + [np.zeros(0)])
+
+    def contains(self, x, tol: float = 1e-9) -> bool:
+        return all(block.contains(part, tol)
+                   for block, part in zip(self.blocks, self._split(x)))
+
+    def interval_hull(self) -> "Box":
+        hulls = [block.interval_hull() for block in self.blocks]
+        return Box(np.concatenate([h.low for h in hulls] + [np.zeros(0)]),
+                   np.concatenate([h.high for h in hulls] + [np.zeros(0)]))
+
+    def linear_map(self, matrix) -> Zonotope:
+        zonotopes = [to_zonotope(block) for block in self.blocks]
+        if any(z is None for z in zonotopes):
+            raise TypeError("the image of a product with a block that is not a zonotope "
+                            "is not one of hhv's sets; take the interval hull first")
+        G = np.zeros((self.dim, sum(z.G.shape[1] for z in zonotopes)))
+        row = column = 0
+        for z in zonotopes:
+            G[row:row + z.dim, column:column + z.G.shape[1]] = z.G
+            row, column = row + z.dim, column + z.G.shape[1]
+        return Zonotope(self.center, G).linear_map(matrix)
+
+
 def to_zonotope(value: ConvexSet) -> Zonotope | None:
     """The set as a zonotope when it is one exactly (zonotope, point, box), else None."""
     if isinstance(value, Zonotope):

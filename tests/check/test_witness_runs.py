@@ -4,6 +4,7 @@ bound, every invariant between the solver's steps and every guard it jumps by, e
 2026-12-22 found (an independent replayer with exact exponentials on a 1e-4 s grid),
 reduced to a few lines; each fails on the code before its fix."""
 
+import numpy as np
 import pytest
 
 from hhv.check.runner import check_file
@@ -107,6 +108,37 @@ property corner on S: never A.p.a + A.p.b >= 0.15 with { horizon = 1; };
 """)
     assert found["diag"].verdict is not Verdict.VIOLATED, found["diag"].message
     assert found["corner"].verdict is not Verdict.VIOLATED, found["corner"].message
+
+
+def test_a_witness_starts_and_stays_on_the_discs_themselves(tmp_path):
+    """Init a disc of radius 0.05 and the disturbance of x' = -x + w a disc of radius
+    0.1: a + b reaches 0.05 sqrt 2 at t = 0 and tends to 0.1 sqrt 2 = 0.1414, so both
+    limits are passed. The witnesses start at the support point of the Init disc along
+    (1, 1) and hold w at the disturbance disc's (0.0707, 0.0707), not at the corners of
+    the hulls (which were no runs: both verdicts were unknown). Checked here from the
+    witness alone: x(t) = e^-t x0 + (1 - e^-t) w for a constant w."""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x (a, b);
+  input disturbance w (w1, w2) in ellipsoid([0; 0], 0.01 * eye(2));
+  mode m { flow { der(x) = -x + w; } }
+  initial m { x in ellipsoid([0; 0], 0.0025 * eye(2)); }
+}
+""" + TAIL + """\
+property sum on S: always A.x.a + A.x.b < 0.138 with { horizon = 5; step = 0.01; };
+property start on S: always A.x.a + A.x.b < 0.07 with { horizon = 0.01; step = 0.001; };
+""")
+    for name, limit in (("sum", 0.138), ("start", 0.07)):
+        result = found[name]
+        assert result.verdict is Verdict.VIOLATED, result.message
+        x0 = np.array(result.witness["initial_state"])
+        assert x0 @ x0 <= 0.05 ** 2 * (1 + 1e-9)
+        ws = [0.1 * np.array(s["xi"]) for s in result.witness["disturbance"]]
+        assert all(w @ w <= 0.1 ** 2 * (1 + 1e-9) for w in ws)
+        assert all(np.allclose(w, ws[0]) for w in ws)
+        t = result.witness["time_s"]
+        x = np.exp(-t) * x0 + (1 - np.exp(-t)) * ws[0]
+        assert x.sum() >= limit
 
 
 def test_no_time_lock_where_an_edge_is_enabled_by_less_than_rounding(tmp_path):

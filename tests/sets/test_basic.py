@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hhv.sets import Box, Ellipsoid, Point, Zonotope
+from hhv.sets import Box, CartesianProduct, Ellipsoid, Point, Zonotope
 
 
 def test_box_support_function_and_vector():
@@ -79,3 +79,36 @@ def test_support_function_against_sampling():
         samples = z.c + (z.G @ rng.uniform(-1, 1, size=(5, 2000))).T
         assert (samples @ d).max() <= z.support_function(d) + 1e-12
         assert z.contains(z.support_vector(d))
+
+
+def test_cartesian_product_block_by_block():
+    """A disc of radius 0.1, the interval [1, 2] and the point 3, worked out by hand."""
+    P = CartesianProduct([Ellipsoid([0, 0], 0.01 * np.eye(2)), Box([1], [2]), Point([3])])
+    assert P.dim == 4 and np.allclose(P.center, [0, 0, 1.5, 3])
+    assert P.support_function([1, 1, 1, 1]) == pytest.approx(0.1 * np.sqrt(2) + 2 + 3)
+    assert np.allclose(P.support_vector([1, 1, -1, 0]), [0.1 / np.sqrt(2)] * 2 + [1, 3])
+    assert P.contains([0.07, 0.07, 1.5, 3]) and not P.contains([0.1, 0.1, 1.5, 3])
+    hull = P.interval_hull()
+    assert np.allclose(hull.low, [-0.1, -0.1, 1, 3]) and np.allclose(hull.high, [0.1, 0.1, 2, 3])
+    with pytest.raises(TypeError):
+        P.linear_map(np.eye(4))
+    Z = CartesianProduct([Box([0, 0], [1, 2]), Zonotope([1], [[1, 1]])])
+    image = Z.linear_map([[1, 1, 1]])          # x + y + z over [0, 1] x [0, 2] x [-1, 3]
+    assert image.support_function([1]) == pytest.approx(6)
+    assert -image.support_function([-1]) == pytest.approx(-1)
+
+
+def test_cartesian_product_against_sampling():
+    rng = np.random.default_rng(11)
+    E = Ellipsoid(rng.normal(size=2), np.array([[2.0, 0.5], [0.5, 1.0]]))
+    Z = Zonotope(rng.normal(size=2), rng.normal(size=(2, 3)))
+    P = CartesianProduct([E, Z])
+    u = rng.normal(size=(2, 4000))
+    disc = u / np.linalg.norm(u, axis=0) * np.sqrt(rng.uniform(size=4000))
+    samples = np.vstack([E.c[:, None] + np.linalg.cholesky(E.Q) @ disc,
+                         Z.c[:, None] + Z.G @ rng.uniform(-1, 1, size=(3, 4000))]).T
+    for _ in range(20):
+        d = rng.normal(size=4)
+        assert (samples @ d).max() <= P.support_function(d) + 1e-12
+        assert P.contains(P.support_vector(d))
+        assert P.support_vector(d) @ d == pytest.approx(P.support_function(d))
