@@ -443,11 +443,12 @@ def _at_instants(product: Product, prop: Property, op: _Op, universal: bool) -> 
     failing = [m for m in kripke.initial if m not in sat]
     if universal and failing:
         found = kripke.witness(_nnf(prop.predicate, positive=False), failing[0])
-        path = found[0] if found else failing[:1]
-        return ("; it holds in every mode where time passes, not at every instant: a run "
-                f"passes through {_labels(path[-1:])} without time passing there, where it "
-                f"fails (by {_labels(path)}). UPPAAL's reading counts such an instant as a "
-                "state (a committed location); the verdict is about the modes over time")
+        where = (f": a run passes through {_labels(found[0][-1:])} without time passing "
+                 f"there, where it fails (by {_labels(found[0])})"
+                 if found and isinstance(found[0][-1], _Pass) else "")
+        return ("; it holds in every mode where time passes, not at every instant"
+                f"{where}. UPPAAL's reading counts such an instant as a state (a committed "
+                "location); the verdict is about the modes over time")
     if not universal and not failing:
         found = kripke.witness(op, kripke.initial[0])
         path = f" (by {_labels(found[0])})" if found else ""
