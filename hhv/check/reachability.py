@@ -233,7 +233,12 @@ class _Linearised:
                           tuple(guard), M, offset)
 
     def edge(self, edge: ProductEdge, exact: bool = False) -> LinearEdge:
-        """The chain of ``edge`` as one guarded affine jump: its guards, each pulled back
+        """The chain of ``edge`` as one guarded affine jump (:meth:`steps_edge`)."""
+        return self.steps_edge(edge.chain or (edge,), exact)
+
+    def steps_edge(self, steps, exact: bool = False) -> LinearEdge:
+        """The product edges ``steps`` (a chain, taken at one instant) as one guarded
+        affine jump: its guards, each pulled back
         through the resets before it; an atom that is not affine is left out (that only
         enlarges the sets), and the exact reading below is attached as ``exact`` (None
         when there is none). ``exact``, for a simulated run: every guard atom
@@ -246,7 +251,6 @@ class _Linearised:
         M, offset = np.eye(self.n), np.zeros(self.n)
         guard: list[tuple[np.ndarray, float]] = []
         strictness: list[bool] = []
-        steps = edge.chain or (edge,)
         for k, step in enumerate(steps):
             for move in step.moves:
                 i = self.context.index[move.component]
@@ -280,12 +284,13 @@ class _Linearised:
                             strict):
                         guard.append((h @ M, b - h @ offset))
                     strictness += strict
-        read = LinearEdge(_mode_name(edge.source), _mode_name(edge.target), tuple(guard), M,
-                          offset, tuple(strictness) if any(strictness) else ())
+        read = LinearEdge(_mode_name(steps[0].source), _mode_name(steps[-1].target),
+                          tuple(guard), M, offset,
+                          tuple(strictness) if any(strictness) else ())
         if exact:
             return read
         try:
-            return replace(read, exact=self.edge(edge, exact=True))
+            return replace(read, exact=self.steps_edge(steps, exact=True))
         except _Unsupported:
             return read
 
@@ -512,10 +517,10 @@ class _Analysis:
     step: float
     probe: object
     starts: dict[str, list]
-    """The parts of Init in each initial mode that no edge at time 0 leads to, each the
-    product of its sets (:func:`_initial_parts`; a witness starts in one of them, at a
-    support vector; the states entered through a chain at time 0 are in ``initial``
-    only)."""
+    """Where a witness may start in each initial mode: the parts of Init that no edge at
+    time 0 leads to, each the product of its sets (:func:`_initial_parts`), and the
+    images of the parts from which a chain of urgent edges leads there at time 0
+    (:class:`_ChainStart`). A witness starts at a support vector of one of them."""
     _enclosed: tuple | None = None
     _zero_inside: bool | None = None
     _probe_ranges: dict | None = None
@@ -605,6 +610,9 @@ def _reach(model: Model, linear: "_Linearised", horizon: float, step: float,
             initial += [(_mode_name(mode), region) for region in regions]
             if not chain:       # a witness starts in Init itself, not in its hull
                 starts.setdefault(_mode_name(mode), []).extend(_initial_parts(linear, raw))
+            else:
+                starts.setdefault(_mode_name(mode), []).extend(_chain_starts(linear, raw,
+                                                                             chain))
     try:
         if small_angle:
             modes = [_Mode(m.name, *_small_angle(m), m.invariant, None, m.parts, m.exact)
@@ -999,10 +1007,42 @@ def _admissible(linear: _Linearised, mode, witness: dict) -> bool:
     or a polytope does not contain (a witness started at the corner (0.1, 0.1) of a
     disc of radius 0.1: an audit of 2026-12-22)."""
     x0 = np.asarray(witness["initial_state"], dtype=float)
-    if not _in_init(linear, mode, x0):
+    chain = witness.get("initial_chain")
+    if chain is None and not _in_init(linear, mode, x0):
+        return False
+    if chain is not None and not _enters_by_chain(linear, chain, x0):
         return False
     return all(_in_bounds(linear, np.asarray(segment["xi"], dtype=float))
                for segment in witness["disturbance"])
+
+
+def _enters_by_chain(linear: _Linearised, chain: dict, x0: np.ndarray) -> bool:
+    """Whether the witness's ``initial_chain`` is a run at time 0 into ``x0``: its
+    point lies in Init of its raw mode, keeps that mode's invariant (strict rows
+    strictly), enables the chain (every guard and the invariants on the way, read
+    exactly), and the chain's resets take it to x0."""
+    product = analysed_product(linear.system)
+    found = [(raw, steps) for m in product.initial for raw, steps in product.initial_chains[m]
+             if steps and _mode_name(raw) == chain["from_mode"]
+             and _mode_name(m) == chain["to_mode"] and _moves(steps) == chain["moves"]]
+    if not found:
+        return False
+    raw, steps = found[0]
+    p = np.asarray(chain["from_state"], dtype=float)
+    if not _in_init(linear, raw, p):
+        return False
+    exact = _exact_invariant(linear, raw)
+    if exact is None:
+        return False
+    jump = linear.steps_edge(steps, exact=True)
+    H = np.vstack([exact[0]] + [np.atleast_2d(a) for a, _b in jump.guard]
+                  ).reshape(-1, linear.n)
+    b = np.concatenate([exact[1], [b for _a, b in jump.guard]])
+    strict = np.concatenate([exact[2], jump.rows_strict()]).astype(bool)
+    values = H @ p
+    if np.any(values[~strict] > b[~strict]) or np.any(values[strict] >= b[strict]):
+        return False
+    return bool(np.array_equal(jump.M @ p + jump.c, x0))
 
 
 def _in_bounds(linear: _Linearised, xi: np.ndarray) -> bool:
@@ -1042,6 +1082,56 @@ def _entered(linear: _Linearised, raw, chain) -> list[Zonotope]:
     jump = linear.path_edge(chain)
     cut = _cuts(boxes, _rows(jump.guard, linear.n))
     return [Zonotope(jump.M @ z.c + jump.c, jump.M @ z.G) for z in cut if z is not None]
+
+
+class _ChainStart:
+    """The states in which a chain of urgent edges (``jump``, read exactly) enters the
+    initial mode at time 0 from ``part``, a part of Init in the raw initial mode
+    ``raw``, for a witness: its support vectors are images x = M p + c of support
+    vectors p of the part, an upper bound of its support function ignores the guard
+    (which only a run's check decides), and :meth:`origin` gives back the point of
+    Init that a start came from (a witness reports it, ``initial_chain``)."""
+
+    def __init__(self, part: CartesianProduct, jump: LinearEdge, raw, steps):
+        self.part, self.jump, self.raw = part, jump, raw
+        self.moves = _moves(steps)
+        self._origins: dict[bytes, np.ndarray] = {}
+
+    def _image(self, p: np.ndarray) -> np.ndarray:
+        x = self.jump.M @ p + self.jump.c
+        self._origins[x.tobytes()] = p
+        return x
+
+    @property
+    def center(self) -> np.ndarray:
+        return self._image(np.asarray(self.part.center, dtype=float))
+
+    def support_function(self, d) -> float:
+        d = np.asarray(d, dtype=float)
+        return float(d @ self.jump.c + self.part.support_function(self.jump.M.T @ d))
+
+    def support_vector(self, d) -> np.ndarray:
+        d = np.asarray(d, dtype=float)
+        return self._image(np.asarray(self.part.support_vector(self.jump.M.T @ d),
+                                      dtype=float))
+
+    def origin(self, x: np.ndarray) -> np.ndarray | None:
+        return self._origins.get(np.asarray(x, dtype=float).tobytes())
+
+
+def _chain_starts(linear: _Linearised, raw, chain) -> list[_ChainStart]:
+    """A :class:`_ChainStart` per part of Init in ``raw``; none when the chain cannot
+    be read exactly (a strict guard, an atom that is not linear)."""
+    try:
+        jump = linear.steps_edge(chain, exact=True)
+    except _Unsupported:
+        return []
+    return [_ChainStart(part, jump, raw, chain) for part in _initial_parts(linear, raw)]
+
+
+def _moves(steps) -> list[list[str]]:
+    """The moves of each step of a chain, as a witness names them."""
+    return [[move.text for move in step.moves] for step in steps]
 
 
 def _initial_parts(linear: _Linearised, mode) -> list[CartesianProduct]:

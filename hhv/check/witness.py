@@ -223,7 +223,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
     (time_s, value, mode_name, visit), segments, times = run
     if time_s > horizon * (1 + 1e-12):
         return None            # late guards moved the violation past the horizon
-    return {"kind": "simulated run", "constraint": row.text, "mode": mode_name,
+    found = {"kind": "simulated run", "constraint": row.text, "mode": mode_name,
             "time_s": time_s, "value": value, "limit": limit,
             "run": [{"mode": v.mode, "from_s": t}           # up to the violation's visit
                     for v, t in zip(chain[:visit + 1], times[:visit + 1])],
@@ -233,6 +233,17 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
             "disturbance_layout": [[name, dim] for name, dim in layout["disturbances"]],
             "note": "w = centre + radius * xi over each disturbance's bound, held from "
                     "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
+    for S in initial:          # a start through a chain of urgent edges at time 0
+        origin = S.origin(x0) if hasattr(S, "origin") else None
+        if origin is not None:
+            found["initial_chain"] = {"from_mode": _name(S.raw), "to_mode": path[0].name,
+                                      "from_state": origin.tolist(), "moves": S.moves}
+            break
+    return found
+
+
+def _name(mode) -> str:
+    return "(" + ", ".join(mode) + ")"
 
 
 def _chain(piece) -> list:

@@ -141,6 +141,57 @@ property start on S: always A.x.a + A.x.b < 0.07 with { horizon = 0.01; step = 0
         assert x.sum() >= limit
 
 
+CHAIN_AT_START = """\
+automaton A {
+  state x;
+  input event cmd : {go};
+  mode pre { flow { der(x) = 0; } inv { x >= %s; } }
+  mode m0 { flow { der(x) = 1; } }
+  initial pre { x in box(-1, 0); }
+  edge pre -> m0 on go reset { x := x + 100; };
+}
+automaton B {
+  output event cmd : {go};
+  mode n0 { output { cmd = go; } }
+  initial n0 { }
+}
+system S = A || B;
+"""
+
+
+def test_a_witness_may_start_with_a_chain_of_urgent_edges_at_time_0(tmp_path):
+    """B commands go at once, so A leaves pre at time 0 and enters m0 at x + 100, in
+    [99, 100]. The witnesses start in Init (x in [-1, 0], in pre) and name the chain;
+    checked here from the witness alone. (No witness was searched after a chain at
+    time 0: all four were unknown; an audit of 2026-12-22.)"""
+    found = verdicts(tmp_path, CHAIN_AT_START % "-1" + """\
+property low on S: always A.x >= 99.5 with { horizon = 1; };
+property high on S: always A.x <= 100.5 with { horizon = 1; };
+property below on S: never A.x <= 99.5 with { horizon = 1; };
+property holds on S: always A.x >= 98.9 with { horizon = 1; };
+""")
+    for name in ("low", "high", "below"):
+        result = found[name]
+        assert result.verdict is Verdict.VIOLATED, result.message
+        chain = result.witness["initial_chain"]
+        assert chain["from_mode"] == "(pre, n0)" and chain["to_mode"] == "(m0, n0)"
+        assert chain["moves"] == [["A: pre -> m0 on go"]]
+        (p,) = chain["from_state"]
+        assert -1 <= p <= 0 and result.witness["initial_state"] == [p + 100]
+        x = p + 100 + result.witness["time_s"]
+        assert x >= 100.5 if name == "high" else x <= 99.5
+    assert found["holds"].verdict is Verdict.PROVED
+
+
+def test_a_chain_start_keeps_the_invariant_of_the_mode_it_leaves(tmp_path):
+    """pre's invariant x >= -0.5 keeps Init's x in [-0.5, 0], so x >= 99.5 after the
+    chain: the corner x = -1 of Init is no run, and gives no witness."""
+    found = verdicts(tmp_path, CHAIN_AT_START % "-0.5" + """\
+property low on S: always A.x >= 99.4 with { horizon = 1; };
+""")
+    assert found["low"].verdict is not Verdict.VIOLATED, found["low"].message
+
+
 def test_no_time_lock_where_an_edge_is_enabled_by_less_than_rounding(tmp_path):
     """At t = 1 the edge into m1 is enabled: t = 1 keeps m1's t < 1 + 1e-13. Its strict
     reading (1e-12 inside) refuses it, the reading for taking an edge; the claim that
