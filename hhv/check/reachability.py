@@ -40,8 +40,8 @@ import numpy as np
 from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import ROUNDING, PathMode, Row, avoiding_run, find_region_witness, \
-    find_witness, row_key, same_row, simulate_path
+from hhv.check.witness import ROUNDING, PathMode, Row, avoiding_run, bang, \
+    find_region_witness, find_witness, row_key, same_row, simulate_path
 from hhv.compose.product import (
     NO_RUN,
     ProductEdge,
@@ -925,14 +925,16 @@ RUN_LIMIT_S = 1000.0
 """The longest run (model time, s) that :func:`timed_run` simulates."""
 
 
-def _path_mode(linear: _Linearised, mode) -> PathMode:
-    """The product mode's flow with every disturbance at its bound's centre, and all the
-    rows of its invariant (each atom must be linear: a simulated run keeps them all)."""
+def _path_mode(linear: _Linearised, mode, xi: np.ndarray | None = None) -> PathMode:
+    """The product mode's flow with every disturbance held at w = centre + radius * xi
+    over its bound's interval hull (None: at the centre), and all the rows of its
+    invariant (each atom must be linear: a simulated run keeps them all)."""
     A, U, enclosure = linear.flow(mode)
     rows, strict = _invariant_rows(linear, mode, lambda inv: inv.atoms)
     H, b = (np.array([h for h, _b in rows]).reshape(-1, linear.n),
             np.array([b for _h, b in rows], dtype=float))
-    return PathMode(_mode_name(mode), A, U.c, enclosure, H, b, np.array(strict, dtype=bool))
+    u = U.c if xi is None else U.c + U.G @ xi
+    return PathMode(_mode_name(mode), A, u, enclosure, H, b, np.array(strict, dtype=bool))
 
 
 def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
@@ -970,20 +972,43 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
 
 
 def _centred_run(linear: _Linearised, x0: np.ndarray, entries: list, time_s: float,
-                 where: str) -> dict:
-    """The witness of a run simulated with every disturbance at its centre, in the format
-    of an `always` witness (docs/reachability.md 4.2): the entry (mode, time) of each
-    visit, up to ``time_s``; each jump taken ``where``."""
+                 where: str, xi: np.ndarray | None = None) -> dict:
+    """The witness of a run simulated with every disturbance held at w = centre + radius
+    * xi (None: 0, the centre), in the format of an `always` witness
+    (docs/reachability.md 4.2): the entry (mode, time) of each visit, up to ``time_s``;
+    each jump taken ``where``."""
     layout = _layout(linear)
+    size = sum(d for _n, d in layout["disturbances"])
     return {"kind": "simulated run", "mode": entries[-1][0], "time_s": time_s,
             "run": [{"mode": name, "from_s": t} for name, t in entries],
             "initial_state": x0.tolist(),
             "state_layout": [[name, dim] for name, dim in layout["states"]],
-            "disturbance": [{"from_s": 0.0, "xi": [0.0] * sum(d for _n, d in
-                                                             layout["disturbances"])}],
+            "disturbance": [{"from_s": 0.0,
+                             "xi": [0.0] * size if xi is None else list(map(float, xi))}],
             "disturbance_layout": [[name, dim] for name, dim in layout["disturbances"]],
             "note": "w = centre + radius * xi over each disturbance's bound (xi = 0: the "
                     f"centre); each jump of 'run' is taken at its 'from_s', {where}"}
+
+
+def _holding(linear: _Linearised, mode, goal) -> list[np.ndarray | None]:
+    """The constant disturbances that an `eventually` counterexample tries, as xi over
+    each bound's interval hull: the centre (None), then, for each row h.x <= b of the
+    goal's regions in the initial product mode, the disturbance that pushes h.x up
+    hardest there (the sign of h E, or a support point of a bound that is not a box),
+    each once and only where it lies in the bounds."""
+    _A, U, _enclosure = linear.flow(mode)
+    found: list[np.ndarray | None] = [None]
+    shapes = _layout(linear)["shapes"]
+    for H, _b in goal(_mode_name(mode)):
+        for h in H:
+            g = h @ U.G
+            if not np.any(g):
+                continue
+            xi = bang(g, shapes)
+            if _in_bounds(linear, xi) and not any(
+                    f is not None and np.array_equal(f, xi) for f in found):
+                found.append(xi)
+    return found
 
 
 def _changes(linear: _Linearised, edge: LinearEdge, source, target) -> bool:
@@ -1409,36 +1434,42 @@ def check_eventually(model: Model, prop: Property) -> Result:
                        "initial mode, on the whole initial set", method=LIVENESS)
     cache: dict = {}
 
-    def mode_of(mode) -> PathMode:
-        if mode not in cache:
-            cache[mode] = _path_mode(linear, mode)
-        return cache[mode]
+    def mode_of(mode, xi=None) -> PathMode:
+        key = (mode, None if xi is None else xi.tobytes())
+        if key not in cache:
+            cache[key] = _path_mode(linear, mode, xi)
+        return cache[key]
 
     by_name = {_mode_name(m): m for m in product.modes}
 
-    def edges(name: str):
-        out, exact = [], True
-        for e in product.edges:
-            if e.source != by_name[name]:
-                continue
-            try:
-                edge = linear.edge(e, exact=True)
-                target = mode_of(e.target)
-            except _Unsupported:
-                exact = False
-                continue
-            if _changes(linear, edge, e.source, e.target):
-                out.append((edge, target, _needs_environment(linear, e)))
-        return exact, out
+    def edges_for(xi):
+        def edges(name: str):
+            out, exact = [], True
+            for e in product.edges:
+                if e.source != by_name[name]:
+                    continue
+                try:
+                    edge = linear.edge(e, exact=True)
+                    target = mode_of(e.target, xi)
+                except _Unsupported:
+                    exact = False
+                    continue
+                if _changes(linear, edge, e.source, e.target):
+                    out.append((edge, target, _needs_environment(linear, e)))
+            return exact, out
+        return edges
 
     for mode in outside if _centred(linear) else ():
         run = None
         raws = [raw for raw, chain in product.initial_chains[mode] if not chain]
-        for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
-            try:
-                run = avoiding_run(mode_of(mode), x0, edges, goal, T)
-            except _Unsupported:
-                run = None
+        for xi in _holding(linear, mode, goal):
+            for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
+                try:
+                    run = avoiding_run(mode_of(mode, xi), x0, edges_for(xi), goal, T)
+                except _Unsupported:
+                    run = None
+                if run is not None:
+                    break
             if run is not None:
                 break
         if run is None:
@@ -1450,12 +1481,13 @@ def check_eventually(model: Model, prop: Property) -> Result:
                + (" unless the environment sends an input, which it may never do"
                   if run["waiting"] else "") + "): a run that ends without it")
         witness = _centred_run(linear, x0, run["entries"], when,
-                               "where an invariant row reaches its bound")
+                               "where an invariant row reaches its bound", xi)
         witness["ends"] = run["ends"]
+        held = ("every disturbance at the centre of its bound" if xi is None else
+                "the disturbance held where it pushes a row of the goal away hardest")
         return _result(model, prop, Verdict.VIOLATED, start, f"a run {how}: simulated from "
-                       "the centre of the initial set with every disturbance at the centre "
-                       "of its bound, an edge taken only where an invariant ends a mode",
-                       witness=witness, method=LIVENESS)
+                       f"the centre of the initial set with {held}, an edge taken only "
+                       "where an invariant ends a mode", witness=witness, method=LIVENESS)
     try:
         why = _liveness(model, prop, linear, product, regions, mode_of)
     except _Unsupported as reason:

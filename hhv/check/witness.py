@@ -483,7 +483,7 @@ def _entry_state(linears, edges, entries, x0, cell):
     return x
 
 
-def _bang(g: np.ndarray, shapes) -> np.ndarray:
+def bang(g: np.ndarray, shapes) -> np.ndarray:
     """xi that makes g.xi largest: the sign of g, except over a disturbance whose bound
     is not a box (``shapes``: (first column, bound, its interval hull)), where w =
     centre + radius * xi is the bound's support vector along g / radius."""
@@ -510,7 +510,7 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
     initial state in a set S of ``initial`` rather than x0, at most rho(d, S) - d.x0
     with d = a Phi^K P; so every K is scored at the cost of a product with W; the cells
     then take xi = sign of their adjoint's product with Gamma (a support point of a
-    bound that is not a box, ``shapes``: :func:`_bang`), the initial state is the
+    bound that is not a box, ``shapes``: :func:`bang`), the initial state is the
     support vector along d of the set where rho(d, S) is largest, and the disturbance
     is at its centre from T to span (the model's own flows may pass the limit later
     than their linear parts). Returns (plan, T, initial state, its set), the plan per
@@ -550,10 +550,10 @@ def worst_disturbance(linears, edges, entries, a, x0, span: float, dt: float,
         start = np.asarray(chosen.support_vector(d), dtype=float)
     last = np.zeros((K, Gamma.shape[1]))
     for k in range(K):                # the cell K-1-k sees a Phi^k Gamma
-        last[K - 1 - k] = _bang(powers[k] @ Gamma, shapes)
+        last[K - 1 - k] = bang(powers[k] @ Gamma, shapes)
     plan = [[] for _ in linears]
     for j, s0, s1, W_c in reversed(blocks):
-        _append(plan[j], s0, s1, _bang(entry_row @ W_c, shapes))
+        _append(plan[j], s0, s1, bang(entry_row @ W_c, shapes))
     for k in range(K):
         _append(plan[-1], entries[-1] + k * dt, entries[-1] + (k + 1) * dt, last[k])
     _append(plan[-1], entries[-1] + K * dt, entries[-1] + span, np.zeros(Gamma.shape[1]))

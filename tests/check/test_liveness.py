@@ -268,3 +268,33 @@ def test_a_short_visit_or_a_touch_of_the_goal_is_no_counterexample(tmp_path):
     assert touch.verdict is not Verdict.VIOLATED, touch.message
     assert beyond.verdict is Verdict.VIOLATED, beyond.message
     assert beyond.witness["ends"] == "horizon"
+
+
+def test_a_counterexample_may_hold_the_disturbance_against_the_goal(tmp_path):
+    """x' = 1 + w with w in [-0.5, 0.5] from x = 0: at the centre x reaches 5 at t = 5,
+    held at w = -0.5 only at t = 10. So the goal is not reached by 6 or 9.5 s on every
+    run, and is by 10.5 s. (Only the centre was tried: the first two were unknown; an
+    audit of 2026-12-22.) The witness is checked from its disturbance alone."""
+    path = tmp_path / "held.hhv"
+    path.write_text(textwrap.dedent("""\
+        automaton A {
+          state x;
+          input disturbance w in box(-0.5, 0.5);
+          mode a0 { flow { der(x) = 1 + w; } }
+          initial a0 { x in point(0); }
+        }
+        automaton B { mode n { } initial n { } }
+        system S = A || B;
+        property early on S: eventually A.x >= 5 within 6;
+        property late on S: eventually A.x >= 5 within 9.5;
+        property after on S: eventually A.x >= 5 within 10.5 with { horizon = 2; };
+        """))
+    found = {r.property: r for r in check_file(path)}
+    for name, T in (("early", 6.0), ("late", 9.5)):
+        result = found[name]
+        assert result.verdict is Verdict.VIOLATED, result.message
+        (segment,) = result.witness["disturbance"]
+        w = 0.5 * segment["xi"][0]
+        assert -0.5 <= w <= 0.5 and (1 + w) * T < 5
+        assert result.witness["ends"] == "horizon"
+    assert found["after"].verdict is Verdict.PROVED
