@@ -220,18 +220,6 @@ class _Linearised:
         return ([(a[k], float(high[k] - c[k])) for k in range(a.shape[0])]
                 + [(-a[k], float(c[k] - low[k])) for k in range(a.shape[0])])
 
-    def path_edge(self, steps) -> LinearEdge:
-        """The product edges ``steps``, taken one after the other at one instant, as
-        one guarded affine jump (each guard pulled back through the resets before it)."""
-        M, offset = np.eye(self.n), np.zeros(self.n)
-        guard: list[tuple[np.ndarray, float]] = []
-        for step in steps:
-            jump = self.edge(step)
-            guard += [(a @ M, b - a @ offset) for a, b in jump.guard]
-            M, offset = jump.M @ M, jump.M @ offset + jump.c
-        return LinearEdge(_mode_name(steps[0].source), _mode_name(steps[-1].target),
-                          tuple(guard), M, offset)
-
     def edge(self, edge: ProductEdge, exact: bool = False) -> LinearEdge:
         """The chain of ``edge`` as one guarded affine jump (:meth:`steps_edge`)."""
         return self.steps_edge(edge.chain or (edge,), exact)
@@ -1100,12 +1088,19 @@ def _in_init(linear: _Linearised, mode, x0: np.ndarray) -> bool:
 def _entered(linear: _Linearised, raw, chain) -> list[Zonotope]:
     """The states in which the initial mode is entered from the initial mode ``raw``
     of the uncollapsed product through ``chain`` (the edges taken at time 0): each
-    part of Init in ``raw``, cut by the chain's guards and mapped by its resets."""
+    part of Init in ``raw``, cut by ``raw``'s invariant (a run is there for an
+    instant), the chain's guards and the invariants of the transient modes on the way
+    (their closures; an atom that is not linear is left out), and mapped by its
+    resets."""
     boxes = [to_zonotope(box) for box in _initial_sets(linear, raw)]
     if not chain:
         return boxes
-    jump = linear.path_edge(chain)
-    cut = _cuts(boxes, _rows(jump.guard, linear.n))
+    jump = linear.steps_edge(chain)
+    rows = list(jump.guard) + list(jump.exact.guard if jump.exact is not None else ())
+    for i, a in enumerate(linear.system.components):
+        rows += linear.halfspaces(a.modes[raw[i]].invariant.atoms,
+                                  lambda e, i=i: linear.context.qualified(i, e, raw))
+    cut = _cuts(boxes, _rows(rows, linear.n))
     return [Zonotope(jump.M @ z.c + jump.c, jump.M @ z.G) for z in cut if z is not None]
 
 

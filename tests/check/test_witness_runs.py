@@ -185,11 +185,13 @@ property holds on S: always A.x >= 98.9 with { horizon = 1; };
 
 def test_a_chain_start_keeps_the_invariant_of_the_mode_it_leaves(tmp_path):
     """pre's invariant x >= -0.5 keeps Init's x in [-0.5, 0], so x >= 99.5 after the
-    chain: the corner x = -1 of Init is no run, and gives no witness."""
+    chain: the corner x = -1 of Init is no run and gives no witness, and the sets,
+    cut by that invariant before the chain's reset, prove the bound (it was unknown)."""
     found = verdicts(tmp_path, CHAIN_AT_START % "-0.5" + """\
 property low on S: always A.x >= 99.4 with { horizon = 1; };
 """)
-    assert found["low"].verdict is not Verdict.VIOLATED, found["low"].message
+    assert found["low"].verdict is Verdict.PROVED, found["low"].message
+    assert found["low"].margin == pytest.approx(0.1)
 
 
 def test_no_time_lock_where_an_edge_is_enabled_by_less_than_rounding(tmp_path):
