@@ -133,13 +133,18 @@ class Zonotope(ConvexSet):
         if m == 0:
             return bool(np.allclose(x, self.c, atol=tol))
         # the least residual |G xi - (x - c)|_inf over the box, an LP that is always
-        # feasible (an equality-constrained one fails on badly scaled generators)
+        # feasible (an equality-constrained one fails on badly scaled generators). HiGHS's
+        # default tolerances (1e-7) stop short of the optimum where a generator is small:
+        # with one of 1e-6 it left a residual of 1.5e-7 at a point of the zonotope
+        # (hypothesis, 2026-12-22), so they are tightened to 1e-10
         d = x - self.c
         ones = np.ones((self.dim, 1))
         result = linprog(np.append(np.zeros(m), 1.0),
                          A_ub=np.block([[self.G, -ones], [-self.G, -ones]]),
                          b_ub=np.concatenate([d, -d]),
-                         bounds=[(-1 - tol, 1 + tol)] * m + [(0, None)], method="highs")
+                         bounds=[(-1 - tol, 1 + tol)] * m + [(0, None)], method="highs",
+                         options={"primal_feasibility_tolerance": 1e-10,
+                                  "dual_feasibility_tolerance": 1e-10})
         return result.status == 0 and result.fun <= tol * max(1.0, float(np.abs(d).max()))
 
     def linear_map(self, matrix) -> "Zonotope":
@@ -398,6 +403,16 @@ class CartesianProduct(ConvexSet):
 
     def __post_init__(self):
         object.__setattr__(self, "blocks", tuple(self.blocks))
+        zonotopes = [to_zonotope(block) for block in self.blocks]
+        joined = None           # the product as one zonotope, when every block is one
+        if all(z is not None for z in zonotopes):
+            G = np.zeros((self.dim, sum(z.G.shape[1] for z in zonotopes)))
+            row = column = 0
+            for z in zonotopes:
+                G[row:row + z.dim, column:column + z.G.shape[1]] = z.G
+                row, column = row + z.dim, column + z.G.shape[1]
+            joined = Zonotope(np.concatenate([z.c for z in zonotopes] + [np.zeros(0)]), G)
+        object.__setattr__(self, "_zonotope", joined)
 
     @property
     def dim(self) -> int:
@@ -413,10 +428,14 @@ class CartesianProduct(ConvexSet):
         return np.split(x, cuts)
 
     def support_function(self, direction) -> float:
+        if self._zonotope is not None:
+            return self._zonotope.support_function(direction)
         return float(sum(block.support_function(d)
                          for block, d in zip(self.blocks, self._split(direction))))
 
     def support_vector(self, direction) -> np.ndarray:
+        if self._zonotope is not None:
+            return self._zonotope.support_vector(direction)
         return np.concatenate([block.support_vector(d) for block, d in
                                zip(self.blocks, self._split(direction))] + [np.zeros(0)])
 
@@ -430,16 +449,10 @@ class CartesianProduct(ConvexSet):
                    np.concatenate([h.high for h in hulls] + [np.zeros(0)]))
 
     def linear_map(self, matrix) -> Zonotope:
-        zonotopes = [to_zonotope(block) for block in self.blocks]
-        if any(z is None for z in zonotopes):
+        if self._zonotope is None:
             raise TypeError("the image of a product with a block that is not a zonotope "
                             "is not one of hhv's sets; take the interval hull first")
-        G = np.zeros((self.dim, sum(z.G.shape[1] for z in zonotopes)))
-        row = column = 0
-        for z in zonotopes:
-            G[row:row + z.dim, column:column + z.G.shape[1]] = z.G
-            row, column = row + z.dim, column + z.G.shape[1]
-        return Zonotope(self.center, G).linear_map(matrix)
+        return self._zonotope.linear_map(matrix)
 
 
 def to_zonotope(value: ConvexSet) -> Zonotope | None:

@@ -4,7 +4,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
@@ -59,6 +59,7 @@ def test_reduction_encloses(drawn, order, seed):
 
 @settings(max_examples=150, deadline=None)
 @given(zonotopes, st.integers(0, 2**32 - 1))
+@example(([0.0, 0.0, 0.0], [[0.0, 0.5, 0.0], [2.0, 1.0, 1e-06], [0.25, 1e-06, 0.0]]), 0)
 def test_halfspace_cut_encloses_the_intersection(drawn, seed):
     Z = _zonotope(drawn)
     rng = np.random.default_rng(seed)
