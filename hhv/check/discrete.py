@@ -449,8 +449,9 @@ def _at_instants(product: Product, prop: Property, op: _Op, universal: bool) -> 
         return ("; it holds in every mode where time passes, not at every instant"
                 f"{where}. UPPAAL's reading counts such an instant as a state (a committed "
                 "location); the verdict is about the modes over time")
-    if not universal and not failing:
-        found = kripke.witness(op, kripke.initial[0])
+    holding = [m for m in kripke.initial if m in sat]
+    if not universal and holding:
+        found = kripke.witness(op, holding[0])
         path = f" (by {_labels(found[0])})" if found else ""
         return ("; it holds if the instants inside chains of urgent edges count as states"
                 f"{path}, as in UPPAAL's reading (committed locations); the verdict is "
@@ -477,47 +478,65 @@ def check_ctl(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.PROVED, start, f"{note}; holds on every path of "
                        "the abstraction, which contains every run"
                        f"{_at_instants(product, prop, op, universal)}", method=method)
-    if not universal and failing:
+    if not universal and len(failing) == len(kripke.initial):
         return _result(model, prop, Verdict.VIOLATED, start, f"{note}; no path of the "
-                       "abstraction, which contains every run, satisfies it from "
-                       f"{_labels(failing[:1])} (the certificate is the exhaustive search; "
-                       "no single run can show it)"
+                       "abstraction, which contains every run, satisfies it from any "
+                       "initial mode (the certificate is the exhaustive search; no single "
+                       "run can show it)"
                        f"{_at_instants(product, prop, op, universal)}", method=method)
-    # a path that possibly is a counterexample (universal) or witnesses (existential:
-    # one from each initial mode)
+    # a counterexample from an initial mode where the formula fails (universal), or a
+    # witness from one where it holds (existential: UPPAAL's E<>, some run from some
+    # initial state); each a set of paths (one per E of a conjunction), all of which
+    # must be runs from one initial state
     search = _nnf(prop.predicate, positive=not universal)
-    paths: list[list[ModeTuple]] | None = []
-    for mode in failing[:1] if universal else kripke.initial:
-        found = kripke.witness(search, mode)
-        if found is None:
-            paths = None
-            break
-        paths.extend(found)
     what = "counterexample" if universal else "witness"
-    if paths is None:
+    verdict = Verdict.VIOLATED if universal else Verdict.PROVED
+    starts = failing[:1] if universal else [m for m in kripke.initial if m in sat]
+    first, apart = None, False
+    for mode in starts:
+        paths = kripke.witness(search, mode)
+        if paths is None:
+            continue
+        first = first or paths[0]
+        replays = [_replay(system, product, kripke, p) for p in paths]
+        apart = apart or all(r is not None for r in replays) and not _one_start(replays)
+        if all(r is not None for r in replays) and _one_start(replays):
+            witness = replays[0] if len(replays) == 1 else {"kind": "runs", "runs": replays}
+            return _result(model, prop, verdict, start, f"{note}; the {what} "
+                           f"{_labels(paths[0])} is a run at time 0 (replayed from an "
+                           "initial state found by LP)", witness, method=method)
+        runs = [r if r is not None else timed_run(model, prop, p, _edges_along(kripke, p))
+                for r, p in zip(replays, paths)]
+        if all(r is not None for r in runs) and _one_start(runs):
+            witness = runs[0] if len(runs) == 1 else {"kind": "runs", "runs": runs}
+            timed = next(r for r in runs if r["kind"] == "simulated run")
+            return _result(model, prop, verdict, start, f"{note}; the {what} "
+                           f"{_labels(paths[0])} is a run: {_SIMULATED}{_reached(timed)}",
+                           witness, method=f"{method}, simulated run")
+    if first is None:
         return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; the {what} in the "
                        "abstraction stays in one mode forever; whether time allows that "
                        "needs reachability analysis", method=method)
-    verdict = Verdict.VIOLATED if universal else Verdict.PROVED
-    replays = [_replay(system, product, kripke, p) for p in paths]
-    if all(r is not None for r in replays):
-        witness = replays[0] if len(replays) == 1 else {"kind": "runs", "runs": replays}
-        return _result(model, prop, verdict, start, f"{note}; the {what} "
-                       f"{_labels(paths[0])} is a run at time 0 (replayed from an initial "
-                       "state found by LP)", witness, method=method)
-    runs = [r if r is not None else timed_run(model, prop, p, _edges_along(kripke, p))
-            for r, p in zip(replays, paths)]
-    if all(r is not None for r in runs):
-        witness = runs[0] if len(runs) == 1 else {"kind": "runs", "runs": runs}
-        timed = next(r for r in runs if r["kind"] == "simulated run")
-        return _result(model, prop, verdict, start, f"{note}; the {what} "
-                       f"{_labels(paths[0])} is a run: {_SIMULATED}{_reached(timed)}",
-                       witness, method=f"{method}, simulated run")
+    why = ("its paths are runs, but from different initial states, and one state must "
+           "take them all" if apart else
+           "only timing can tell whether it is a run (untimed abstraction)")
     return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; possible {what} "
-                   f"{_labels(paths[0])}: only timing can tell whether it is a run "
-                   "(untimed abstraction)", {"kind": "possible path",
-                                             "modes": _path_json(product, paths[0])},
+                   f"{_labels(first)}: {why}", {"kind": "possible path",
+                                                "modes": _path_json(product, first)},
                    method=method)
+
+
+def _one_start(runs: list[dict]) -> bool:
+    """Whether the runs of a witness start from one initial state: the paths of a
+    conjunction (EF a and EF b) show it only from a state where each holds, so two
+    runs from two initial states show nothing (an audit of 2026-12-22: a constant x
+    in [0, 1] with a guard x <= 0.1 to a1 and x >= 0.9 to a2 proved EF a1 and EF a2)."""
+    def start(run: dict) -> tuple:
+        if run["kind"] == "zero-time run":
+            return ("at time 0", tuple(sorted(run["initial_mode"].items())),
+                    tuple(v for values in run["initial_values"].values() for v in values))
+        return ("simulated", run["run"][0]["mode"], tuple(run["initial_state"]))
+    return len({start(run) for run in runs}) <= 1
 
 
 def check_deadlock_free(model: Model, prop: Property) -> Result:
@@ -604,9 +623,10 @@ def check_entering(model: Model, prop: Property) -> Result:
         return empty
     required = set(prop.events)
     inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
-    at_start = [m for m in product.initial if m in inside] + [
-        raw for m in product.initial for raw, _chain in product.initial_chains[m]
-        if raw != m and kripke.holds(prop.predicate, raw)]   # left at once, by a chain
+    # a run starts where it is at time 0 before any chain: in its raw initial mode (a
+    # chain out of it enters P at its step into P, checked below)
+    at_start = [raw for m in product.initial for raw, _chain in product.initial_chains[m]
+                if kripke.holds(prop.predicate, raw)]
     if at_start:
         return _result(model, prop, Verdict.VIOLATED, start, f"{note}; the system starts in "
                        f"{_labels(at_start[:1])}, where the predicate already holds",

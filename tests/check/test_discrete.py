@@ -291,6 +291,68 @@ def test_a_mode_passed_through_at_an_instant_is_named_where_the_readings_differ(
     assert "instant" not in found["ag_stable"].message
 
 
+TWO_STARTS = """\
+automaton A {
+  state x;
+  input event ext : {go};
+  mode a0 { flow { der(x) = 0; } }
+  mode a1 { flow { der(x) = 0; } }
+  mode a2 { flow { der(x) = 0; } }
+  initial a0 { x in box(0, 1); }
+  initial a1 { x in point(0); }
+  edge a0 -> a1 on go when x <= 0.1;
+  edge a0 -> a2 on go when x >= 0.9;
+}
+automaton B { mode n { } initial n { } }
+system S = A || B;
+property reach_a2 on S: ctl EF A in a2;
+property start_a1 on S: ctl EF A in a1;
+property both on S: ctl EF A in a2 and EF A in a1;
+property one_only on S: ctl AG not A in a2 or AG not A in a1;
+"""
+
+
+def test_an_existential_formula_needs_one_initial_state_not_every_one(tmp_path):
+    """Two initial modes: a2 is reached only from a0 (on go, with x >= 0.9), a1 is one
+    of them. EF a2 and EF a1 hold (UPPAAL's E<>: some run from some initial state);
+    they were violated because one initial mode failed. A conjunction needs one state
+    from which each part holds: from x in [0, 1], constant, no state reaches both a1 and
+    a2, so the two zero-time runs (from x = 0 and x = 1) prove nothing (it was proved),
+    and are no counterexample to its dual from a0. (Audits of 2026-12-22.)"""
+    path = tmp_path / "starts.hhv"
+    path.write_text(TWO_STARTS)
+    found = {r.property: r for r in check_file(path)}
+    assert found["reach_a2"].verdict is Verdict.PROVED, found["reach_a2"].message
+    assert found["start_a1"].verdict is Verdict.PROVED, found["start_a1"].message
+    assert found["both"].verdict is not Verdict.PROVED, found["both"].message
+    assert "different initial states" in found["both"].message
+    assert found["one_only"].verdict is not Verdict.VIOLATED, found["one_only"].message
+
+
+def test_a_chain_at_time_0_that_enters_on_the_required_event_keeps_entering(tmp_path):
+    """B commands go at once and A's step into m0 is taken on it: m0 is entered on go,
+    and the run starts in pre, outside it (it was violated: 'starts in (m0, n0)')."""
+    path = tmp_path / "enter.hhv"
+    path.write_text("""\
+automaton A {
+  input event cmd : {go};
+  mode pre { }
+  mode m0 { }
+  initial pre { }
+  edge pre -> m0 on go;
+}
+automaton B {
+  output event cmd : {go};
+  mode n0 { output { cmd = go; } }
+  initial n0 { }
+}
+system S = A || B;
+property on_go on S: entering A in m0 requires go;
+""")
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.PROVED, result.message
+
+
 @pytest.mark.parametrize("text, code", [
     ("property p on S: ctl EF M.x >= 1;\n", Code.BAD_TEMPORAL),
     ("property p on S: entering M in b requires {nope};\n", Code.UNKNOWN_EVENT),
