@@ -1014,11 +1014,12 @@ def _initial_points(linear: _Linearised, mode) -> list[np.ndarray]:
 
 
 def _admissible(linear: _Linearised, mode, witness: dict) -> bool:
-    """Whether a witness that starts in the product mode ``mode`` (with no jump at time
-    0) starts in Init and keeps every disturbance in its bound. The sets and the
-    witness search read both through their interval hulls, whose corners an ellipsoid
-    or a polytope does not contain (a witness started at the corner (0.1, 0.1) of a
-    disc of radius 0.1: an audit of 2026-12-22)."""
+    """Whether a witness that starts in the product mode ``mode`` starts in Init (or,
+    with an ``initial_chain``, is entered at time 0 by that chain from a point of Init:
+    :func:`_enters_by_chain`) and keeps every disturbance in its bound. The sets read
+    both through their interval hulls, whose corners an ellipsoid does not contain, and
+    the witness search did too until 2026-12-22 (a witness started at the corner
+    (0.1, 0.1) of a disc of radius 0.1); this check guards every witness."""
     x0 = np.asarray(witness["initial_state"], dtype=float)
     chain = witness.get("initial_chain")
     if chain is None and not _in_init(linear, mode, x0):
@@ -1108,13 +1109,16 @@ class _ChainStart:
     """The states in which a chain of urgent edges (``jump``, read exactly) enters the
     initial mode at time 0 from ``part``, a part of Init in the raw initial mode
     ``raw``, for a witness: its support vectors are images x = M p + c of support
-    vectors p of the part, an upper bound of its support function ignores the guard
-    (which only a run's check decides), and :meth:`origin` gives back the point of
-    Init that a start came from (a witness reports it, ``initial_chain``)."""
+    vectors p of the part that keep ``rows`` (the raw mode's invariant and the chain's
+    conditions, H p <= b: an LP over the part's generators, a little inside), an upper
+    bound of its support function ignores the rows (only a run's check decides), and
+    :meth:`origin` gives back the point of Init that a start came from (a witness
+    reports it, ``initial_chain``)."""
 
-    def __init__(self, part: CartesianProduct, jump: LinearEdge, raw, steps):
+    def __init__(self, part: CartesianProduct, jump: LinearEdge, raw, steps, rows):
         self.part, self.jump, self.raw = part, jump, raw
         self.moves = _moves(steps)
+        self.rows = rows
         self._origins: dict[bytes, np.ndarray] = {}
 
     def _image(self, p: np.ndarray) -> np.ndarray:
@@ -1132,8 +1136,18 @@ class _ChainStart:
 
     def support_vector(self, d) -> np.ndarray:
         d = np.asarray(d, dtype=float)
-        return self._image(np.asarray(self.part.support_vector(self.jump.M.T @ d),
-                                      dtype=float))
+        direction = self.jump.M.T @ d
+        p = np.asarray(self.part.support_vector(direction), dtype=float)
+        H, b = self.rows
+        zonotope = to_zonotope(self.part)
+        if H.size and np.any(H @ p > b) and zonotope is not None:
+            c, G = zonotope.c, zonotope.G
+            inside = b - H @ c - 1e-9 * np.maximum(1.0, np.abs(b))
+            lp = linprog(-(direction @ G), A_ub=H @ G, b_ub=inside,
+                         bounds=[(-1, 1)] * G.shape[1], method="highs")
+            if lp.status == 0:
+                p = c + G @ lp.x
+        return self._image(p)
 
     def origin(self, x: np.ndarray) -> np.ndarray | None:
         return self._origins.get(np.asarray(x, dtype=float).tobytes())
@@ -1146,7 +1160,13 @@ def _chain_starts(linear: _Linearised, raw, chain) -> list[_ChainStart]:
         jump = linear.steps_edge(chain, exact=True)
     except _Unsupported:
         return []
-    return [_ChainStart(part, jump, raw, chain) for part in _initial_parts(linear, raw)]
+    exact = _exact_invariant(linear, raw)
+    if exact is None:
+        return []
+    rows = (np.vstack([exact[0]] + [np.atleast_2d(a) for a, _b in jump.guard]
+                      ).reshape(-1, linear.n),
+            np.concatenate([exact[1], [b for _a, b in jump.guard]]))
+    return [_ChainStart(part, jump, raw, chain, rows) for part in _initial_parts(linear, raw)]
 
 
 def _moves(steps) -> list[list[str]]:

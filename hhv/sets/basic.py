@@ -456,9 +456,12 @@ class CartesianProduct(ConvexSet):
 
 
 def to_zonotope(value: ConvexSet) -> Zonotope | None:
-    """The set as a zonotope when it is one exactly (zonotope, point, box), else None."""
+    """The set as a zonotope when it is one exactly (zonotope, point, box, a product of
+    these), else None."""
     if isinstance(value, Zonotope):
         return value
+    if isinstance(value, CartesianProduct):
+        return value._zonotope
     if isinstance(value, Box):
         return Zonotope(value.center, np.diag(value.radius))
     return None

@@ -186,12 +186,19 @@ property holds on S: always A.x >= 98.9 with { horizon = 1; };
 def test_a_chain_start_keeps_the_invariant_of_the_mode_it_leaves(tmp_path):
     """pre's invariant x >= -0.5 keeps Init's x in [-0.5, 0], so x >= 99.5 after the
     chain: the corner x = -1 of Init is no run and gives no witness, and the sets,
-    cut by that invariant before the chain's reset, prove the bound (it was unknown)."""
+    cut by that invariant before the chain's reset, prove the bound (it was unknown).
+    x >= 99.6 fails from x = -0.5, the lowest start that keeps the invariant, where the
+    witness starts (an LP over Init cut by the invariant; it was unknown)."""
     found = verdicts(tmp_path, CHAIN_AT_START % "-0.5" + """\
 property low on S: always A.x >= 99.4 with { horizon = 1; };
+property lower on S: always A.x >= 99.6 with { horizon = 1; };
 """)
     assert found["low"].verdict is Verdict.PROVED, found["low"].message
     assert found["low"].margin == pytest.approx(0.1)
+    lower = found["lower"]
+    assert lower.verdict is Verdict.VIOLATED, lower.message
+    (p,) = lower.witness["initial_chain"]["from_state"]
+    assert -0.5 <= p <= 0 and p + 100 + lower.witness["time_s"] <= 99.6
 
 
 def test_no_time_lock_where_an_edge_is_enabled_by_less_than_rounding(tmp_path):
