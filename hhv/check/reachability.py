@@ -1006,6 +1006,26 @@ def _changes(linear: _Linearised, edge: LinearEdge, source, target) -> bool:
         or bool(np.any(edge.c))
 
 
+def _start_points(linear: _Linearised, product, mode) -> list[tuple[np.ndarray, dict | None]]:
+    """Where simulated runs start in the initial product mode ``mode``, each with its
+    ``initial_chain`` (None: none): the centre of each part of Init that no chain leaves
+    (:func:`_initial_points`), and the image of the centre of each part from which a
+    chain of urgent edges enters ``mode`` at time 0, where the chain can be taken from
+    it (:func:`_enters_by_chain`)."""
+    found: list[tuple[np.ndarray, dict | None]] = []
+    for raw, chain in product.initial_chains[mode]:
+        if not chain:
+            found += [(x0, None) for x0 in _initial_points(linear, raw)]
+            continue
+        for start in _chain_starts(linear, raw, chain):
+            x0 = start.center
+            record = {"from_mode": _mode_name(raw), "to_mode": _mode_name(mode),
+                      "from_state": start.origin(x0).tolist(), "moves": start.moves}
+            if _enters_by_chain(linear, record, x0):
+                found.append((x0, record))
+    return found
+
+
 def _initial_points(linear: _Linearised, mode) -> list[np.ndarray]:
     """For simulated runs, the centre of each box of :func:`_initial_sets` that lies in
     its part of Init (every component's set contains its part)."""
@@ -1476,11 +1496,11 @@ def check_eventually(model: Model, prop: Property) -> Result:
 
     for mode in outside if _centred(linear) else ():
         run = None
-        raws = [raw for raw, chain in product.initial_chains[mode] if not chain]
+        points = _start_points(linear, product, mode)
         for xi in _holding(linear, mode, goal):
-            for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
+            for point in points:
                 try:
-                    run = avoiding_run(mode_of(mode, xi), x0, edges_for(xi), goal, T)
+                    run = avoiding_run(mode_of(mode, xi), point[0], edges_for(xi), goal, T)
                 except _Unsupported:
                     run = None
                 if run is not None:
@@ -1489,6 +1509,7 @@ def check_eventually(model: Model, prop: Property) -> Result:
                 break
         if run is None:
             continue
+        x0, chain = point
         last, when = run["entries"][-1][0], run["end_s"]
         how = (f"stays out of it up to t = {T:g} s, in {last}" if run["ends"] == "horizon"
                else f"is time-locked at t = {when:.4g} s in {last} (an invariant row "
@@ -1498,6 +1519,8 @@ def check_eventually(model: Model, prop: Property) -> Result:
         witness = _centred_run(linear, x0, run["entries"], when,
                                "where an invariant row reaches its bound", xi)
         witness["ends"] = run["ends"]
+        if chain is not None:
+            witness["initial_chain"] = chain
         held = ("every disturbance at the centre of its bound" if xi is None else
                 "the disturbance held where it pushes a row of the goal away hardest")
         return _result(model, prop, Verdict.VIOLATED, start, f"a run {how}: simulated from "

@@ -298,3 +298,33 @@ def test_a_counterexample_may_hold_the_disturbance_against_the_goal(tmp_path):
         assert -0.5 <= w <= 0.5 and (1 + w) * T < 5
         assert result.witness["ends"] == "horizon"
     assert found["after"].verdict is Verdict.PROVED
+
+
+def test_a_counterexample_may_start_with_a_chain_at_time_0(tmp_path):
+    """B commands go at once, so A enters m0 at time 0 at x - 100, in [-40, -39]: x >= 50
+    is never reached. The run starts from the centre of Init (x = 60.5, in pre) and
+    names the chain. (Runs were searched only from modes no chain enters: unknown; an
+    audit of 2026-12-22.)"""
+    path = tmp_path / "chain.hhv"
+    path.write_text(textwrap.dedent("""\
+        automaton A {
+          state x;
+          input event cmd : {go};
+          mode pre { flow { der(x) = 0; } }
+          mode m0 { flow { der(x) = 0; } }
+          initial pre { x in box(60, 61); }
+          edge pre -> m0 on go reset { x := x - 100; };
+        }
+        automaton B {
+          output event cmd : {go};
+          mode n0 { output { cmd = go; } }
+          initial n0 { }
+        }
+        system S = A || B;
+        property high on S: eventually A.x >= 50 within 1 with { horizon = 2; };
+        """))
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
+    chain = result.witness["initial_chain"]
+    assert chain["from_state"] == [60.5] and result.witness["initial_state"] == [-39.5]
+    assert chain["moves"] == [["A: pre -> m0 on go"]]
