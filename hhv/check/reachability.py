@@ -932,11 +932,12 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
     none: from the centre of the initial set, with every disturbance at the centre of
     its bound, each edge taken as soon as its guard holds, and a self-loop of a mode
     (with a guard or a reset) where an invariant row reaches its bound
-    (:func:`hhv.check.witness.simulate_path`)."""
+    (:func:`hhv.check.witness.simulate_path`); a run may start through a chain of
+    urgent edges at time 0 (:func:`_start_points`), which the witness names."""
     try:
         linear = _Linearised(model, prop)
         product = analysed_product(linear.system)
-        raws = [raw for raw, chain in product.initial_chains[path[0]] if not chain]
+        points = _start_points(linear, product, path[0])
         modes = [_path_mode(linear, m) for m in path]
         jumps = [linear.edge(e, exact=True) for e in edges]
         loops = []
@@ -951,11 +952,14 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
         return None
     if not _centred(linear):
         return None        # the centre of a bound's hull is not in it (a polytope)
-    for x0 in (x for raw in raws for x in _initial_points(linear, raw)):
+    for x0, chain in points:
         entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
         if entries is not None:
-            return _centred_run(linear, x0, entries, entries[-1][1],
-                                "where its guard holds")
+            witness = _centred_run(linear, x0, entries, entries[-1][1],
+                                   "where its guard holds")
+            if chain is not None:
+                witness["initial_chain"] = chain
+            return witness
     return None
 
 

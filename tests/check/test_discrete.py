@@ -843,3 +843,37 @@ def test_a_chain_that_passes_through_the_modes_enters_them(tmp_path):
     found = {r.property: r for r in check_file(path)}
     assert found["on_run"].verdict is Verdict.VIOLATED, found["on_run"].message
     assert "(Busy, g)" in found["on_run"].message
+
+
+def test_a_simulated_ctl_witness_may_start_with_a_chain_at_time_0(tmp_path):
+    """B commands go at once; A then needs 2 s in m0 before m1. The run that shows EF m1
+    (and refutes AG not m1) starts in pre, through the chain (both were unknown: runs
+    were simulated only from initial modes that no chain enters)."""
+    path = tmp_path / "later.hhv"
+    path.write_text("""\
+automaton A {
+  state x; state t;
+  input event cmd : {go};
+  mode pre { flow { der(x) = 0; der(t) = 0; } }
+  mode m0 { flow { der(x) = 1; der(t) = 1; } }
+  mode m1 { flow { der(x) = 0; der(t) = 0; } }
+  initial pre { x in box(0, 1); t in point(0); }
+  edge pre -> m0 on go reset { t := 0; };
+  edge m0 -> m1 when t >= 2;
+}
+automaton B {
+  output event cmd : {go};
+  mode n0 { output { cmd = go; } }
+  initial n0 { }
+}
+system S = A || B;
+property reach on S: ctl EF A in m1;
+property never_m1 on S: ctl AG not A in m1;
+""")
+    found = {r.property: r for r in check_file(path)}
+    assert found["reach"].verdict is Verdict.PROVED, found["reach"].message
+    assert found["never_m1"].verdict is Verdict.VIOLATED, found["never_m1"].message
+    for result in found.values():
+        chain = result.witness["initial_chain"]
+        assert chain["from_mode"] == "(pre, n0)" and chain["from_state"] == [0.5, 0.0]
+        assert result.witness["run"][-1]["from_s"] == pytest.approx(2.0)
