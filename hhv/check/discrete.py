@@ -605,14 +605,31 @@ def _entries(steps, kripke: _Kripke, predicate) -> list[ProductEdge]:
             and not kripke.holds(predicate, step.source)]
 
 
-def _carries(step: ProductEdge, required: set) -> bool:
-    """The step is taken on a required event, whichever way it is taken: a move whose
-    trigger reads a driver received one, or an external trigger all of whose values
-    are required (``on {go, fault}`` may be taken on go). An event of a later step of
-    the chain comes after the predicate holds."""
-    return any(m.edge.trigger is not None
-               and ({m.received} if m.received else set(m.edge.trigger.values)) <= required
+def _carries(step: ProductEdge, required: set, components: set[str]) -> bool:
+    """The step's move into the predicate is taken on a required event, whichever way
+    it is taken: a move of a component the predicate reads (``components``; another
+    component's move in the same step is not the move into P) whose trigger reads a
+    driver received one, or whose trigger or discrete condition (``on go`` or ``when
+    ext == go``, the same condition: docs/composition.md, rule 2) allows only required
+    values (``on {go, fault}`` may be taken on go). An event of a later step of the
+    chain comes after the predicate holds. (Audit of 2026-12-22: another component's
+    move on go proved `requires go`, and a `when` condition counted as no event.)"""
+    def allowed(move, condition) -> set[str]:
+        if condition is move.edge.trigger and move.received:
+            return {move.received}
+        return set(condition.values)
+    return any(m.component in components
+               and any(allowed(m, c) <= required for c in m.edge.conditions)
                for m in step.moves)
+
+
+def _components(predicate) -> set[str]:
+    """The components whose modes a mode predicate reads."""
+    if isinstance(predicate, ModePredicate):
+        return {predicate.component}
+    if isinstance(predicate, Not):
+        return _components(predicate.operand)
+    return set().union(*(_components(p) for p in predicate.operands))
 
 
 def check_entering(model: Model, prop: Property) -> Result:
@@ -622,6 +639,7 @@ def check_entering(model: Model, prop: Property) -> Result:
     if empty is not None:
         return empty
     required = set(prop.events)
+    reads = _components(prop.predicate)
     inside = {m for m in kripke.nodes if kripke.holds(prop.predicate, m)}
     # a run starts where it is at time 0 before any chain: in its raw initial mode (a
     # chain out of it enters P at its step into P, checked below)
@@ -633,10 +651,10 @@ def check_entering(model: Model, prop: Property) -> Result:
                        {"kind": "initial mode", "modes": _path_json(product, at_start[:1])},
                        method=method)
     bad = [e for e in product.edges
-           if any(not _carries(step, required)
+           if any(not _carries(step, required, reads)
                   for step in _entries(e.chain or (e,), kripke, prop.predicate))]
     at_once = [m for m in product.initial for _raw, chain in product.initial_chains[m]
-               if any(not _carries(step, required)
+               if any(not _carries(step, required, reads)
                       for step in _entries(chain, kripke, prop.predicate))]
     if at_once and not bad:
         return _result(model, prop, Verdict.UNKNOWN, start, f"{note}; a chain of urgent "

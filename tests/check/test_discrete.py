@@ -877,3 +877,46 @@ property never_m1 on S: ctl AG not A in m1;
         chain = result.witness["initial_chain"]
         assert chain["from_mode"] == "(pre, n0)" and chain["from_state"] == [0.5, 0.0]
         assert result.witness["run"][-1]["from_s"] == pytest.approx(2.0)
+
+
+BOTH_MOVE = """\
+automaton A {
+  input event cmd : {run};
+  input event ext : {start, go};
+  output event ack : {go};
+  mode idle { }
+  mode pre { output { ack = go; } }
+  mode m0 { }
+  mode m1 { }
+  initial idle { }
+  edge idle -> pre on start;
+  edge pre -> m0 on run;
+  edge idle -> m1 when ext == go;
+}
+automaton B {
+  input event ack : {go};
+  output event cmd : {run};
+  mode n0 { output { cmd = run; } }
+  mode n1 { }
+  initial n0 { }
+  edge n0 -> n1 on go;
+}
+system S = A || B;
+property m0_on_go on S: entering A in m0 requires go;
+property m0_on_run on S: entering A in m0 requires run;
+property m1_on_go on S: entering A in m1 requires go;
+"""
+
+
+def test_entering_reads_the_move_into_the_predicate_and_its_when_condition(tmp_path):
+    """After start, A in pre sends go and B sends run: in one step A moves into m0 on run
+    while B moves on go. The move into m0 is A's, so `requires go` fails and `requires
+    run` holds (both were proved: any move of the step counted). A enters m1 only while
+    ext holds go, written `when ext == go`: that is taken on go (it was violated: a
+    `when` condition counted as no event). (Audit of 2026-12-22.)"""
+    path = tmp_path / "both.hhv"
+    path.write_text(BOTH_MOVE)
+    found = {r.property: r for r in check_file(path)}
+    assert found["m0_on_go"].verdict is Verdict.VIOLATED, found["m0_on_go"].message
+    assert found["m0_on_run"].verdict is Verdict.PROVED, found["m0_on_run"].message
+    assert found["m1_on_go"].verdict is Verdict.PROVED, found["m1_on_go"].message
