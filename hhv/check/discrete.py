@@ -313,9 +313,12 @@ class _Kripke:
                     return None
                 paths.extend(part)
             return paths
-        if op.kind == "or":
-            arg = next(a for a in op.args if mode in self.sat(a))
-            return self.witness(arg, mode)
+        if op.kind == "or":          # the first disjunct that holds and has a finite one
+            for arg in op.args:
+                found = self.witness(arg, mode) if mode in self.sat(arg) else None
+                if found is not None:
+                    return found
+            return None
         if op.kind in ("EF", "EU", "EW"):
             through = every if op.kind == "EF" else self.sat(op.args[0])
             goal = self.sat(op.args[-1])

@@ -920,3 +920,29 @@ def test_entering_reads_the_move_into_the_predicate_and_its_when_condition(tmp_p
     assert found["m0_on_go"].verdict is Verdict.VIOLATED, found["m0_on_go"].message
     assert found["m0_on_run"].verdict is Verdict.PROVED, found["m0_on_run"].message
     assert found["m1_on_go"].verdict is Verdict.PROVED, found["m1_on_go"].message
+
+
+def test_a_disjunction_is_witnessed_by_whichever_part_has_a_finite_witness(tmp_path):
+    """EG needs a run that stays forever, which no finite witness shows; EF a1 has one.
+    `EG m or EF a1` was unknown and `EF a1 or EG m` proved: the first disjunct that held
+    on the graph was taken, witness or not (audit of 2026-12-22). The same for a
+    counterexample to `AF not m and AG not a1`."""
+    path = tmp_path / "or.hhv"
+    path.write_text("""\
+automaton A {
+  input event ext : {e1};
+  mode m { }
+  mode a1 { }
+  initial m { }
+  edge m -> a1 on e1;
+}
+automaton B { mode n { } initial n { } }
+system S = A || B;
+property first on S: ctl EG A in m or EF A in a1;
+property second on S: ctl EF A in a1 or EG A in m;
+property dual on S: ctl AF not A in m and AG not A in a1;
+""")
+    found = {r.property: r for r in check_file(path)}
+    assert found["first"].verdict is Verdict.PROVED, found["first"].message
+    assert found["second"].verdict is Verdict.PROVED, found["second"].message
+    assert found["dual"].verdict is Verdict.VIOLATED, found["dual"].message
