@@ -952,7 +952,7 @@ def timed_run(model: Model, prop: Property, path: list, edges: list[ProductEdge]
         return None
     if not _centred(linear):
         return None        # the centre of a bound's hull is not in it (a polytope)
-    for x0, chain in points:
+    for x0, chain, _how in points:
         entries = simulate_path(modes, jumps, loops, x0, RUN_LIMIT_S)
         if entries is not None:
             witness = _centred_run(linear, x0, entries, entries[-1][1],
@@ -1010,24 +1010,31 @@ def _changes(linear: _Linearised, edge: LinearEdge, source, target) -> bool:
         or bool(np.any(edge.c))
 
 
-def _start_points(linear: _Linearised, product, mode) -> list[tuple[np.ndarray, dict | None]]:
+def _start_points(linear: _Linearised, product, mode, directions=()
+                  ) -> list[tuple[np.ndarray, dict | None, str]]:
     """Where simulated runs start in the initial product mode ``mode``, each with its
     ``initial_chain`` (None: none): the centre of each part of Init that no chain leaves
     (:func:`_initial_points`), and the image of the centre of each part from which a
     chain of urgent edges enters ``mode`` at time 0, where the chain can be taken from
-    it (:func:`_enters_by_chain`)."""
-    found: list[tuple[np.ndarray, dict | None]] = []
+    it (:func:`_enters_by_chain`); then, for each of ``directions``, the support vector
+    of each of these sets along it. Each with the words that say where it is."""
+    centre, support = "the centre of the initial set", "a support point of the initial set"
+    found: list[tuple[np.ndarray, dict | None, str]] = []
+    later: list[tuple[np.ndarray, dict | None, str]] = []
     for raw, chain in product.initial_chains[mode]:
         if not chain:
-            found += [(x0, None) for x0 in _initial_points(linear, raw)]
+            found += [(x0, None, centre) for x0 in _initial_points(linear, raw)]
+            later += [(np.asarray(part.support_vector(d), dtype=float), None, support)
+                      for part in _initial_parts(linear, raw) for d in directions]
             continue
         for start in _chain_starts(linear, raw, chain):
-            x0 = start.center
-            record = {"from_mode": _mode_name(raw), "to_mode": _mode_name(mode),
-                      "from_state": start.origin(x0).tolist(), "moves": start.moves}
-            if _enters_by_chain(linear, record, x0):
-                found.append((x0, record))
-    return found
+            for x0, into, how in [(start.center, found, centre)] + [
+                    (start.support_vector(d), later, support) for d in directions]:
+                record = {"from_mode": _mode_name(raw), "to_mode": _mode_name(mode),
+                          "from_state": start.origin(x0).tolist(), "moves": start.moves}
+                if _enters_by_chain(linear, record, x0):
+                    into.append((x0, record, how))
+    return found + later
 
 
 def _initial_points(linear: _Linearised, mode) -> list[np.ndarray]:
@@ -1500,7 +1507,8 @@ def check_eventually(model: Model, prop: Property) -> Result:
 
     for mode in outside if _centred(linear) else ():
         run = None
-        points = _start_points(linear, product, mode)
+        away = [h for H, _b in goal(_mode_name(mode)) for h in H]  # h.x up: away from it
+        points = _start_points(linear, product, mode, away)
         for xi in _holding(linear, mode, goal):
             for point in points:
                 try:
@@ -1513,13 +1521,13 @@ def check_eventually(model: Model, prop: Property) -> Result:
                 break
         if run is None:
             continue
-        x0, chain = point
+        x0, chain, how = point
         last, when = run["entries"][-1][0], run["end_s"]
-        how = (f"stays out of it up to t = {T:g} s, in {last}" if run["ends"] == "horizon"
-               else f"is time-locked at t = {when:.4g} s in {last} (an invariant row "
-               "reaches its bound and no edge can be taken"
-               + (" unless the environment sends an input, which it may never do"
-                  if run["waiting"] else "") + "): a run that ends without it")
+        ends = (f"stays out of it up to t = {T:g} s, in {last}" if run["ends"] == "horizon"
+                else f"is time-locked at t = {when:.4g} s in {last} (an invariant row "
+                "reaches its bound and no edge can be taken"
+                + (" unless the environment sends an input, which it may never do"
+                   if run["waiting"] else "") + "): a run that ends without it")
         witness = _centred_run(linear, x0, run["entries"], when,
                                "where an invariant row reaches its bound", xi)
         witness["ends"] = run["ends"]
@@ -1527,9 +1535,9 @@ def check_eventually(model: Model, prop: Property) -> Result:
             witness["initial_chain"] = chain
         held = ("every disturbance at the centre of its bound" if xi is None else
                 "the disturbance held where it pushes a row of the goal away hardest")
-        return _result(model, prop, Verdict.VIOLATED, start, f"a run {how}: simulated from "
-                       f"the centre of the initial set with {held}, an edge taken only "
-                       "where an invariant ends a mode", witness=witness, method=LIVENESS)
+        return _result(model, prop, Verdict.VIOLATED, start, f"a run {ends}: simulated from "
+                       f"{how} with {held}, an edge taken only where an invariant ends a "
+                       "mode", witness=witness, method=LIVENESS)
     try:
         why = _liveness(model, prop, linear, product, regions, mode_of)
     except _Unsupported as reason:

@@ -328,3 +328,34 @@ def test_a_counterexample_may_start_with_a_chain_at_time_0(tmp_path):
     chain = result.witness["initial_chain"]
     assert chain["from_state"] == [60.5] and result.witness["initial_state"] == [-39.5]
     assert chain["moves"] == [["A: pre -> m0 on go"]]
+
+
+def test_a_counterexample_may_start_where_the_goal_is_furthest(tmp_path):
+    """After the chain at time 0, x = x0 + 100 with x0 in [0, 1], cut by m's invariant
+    x <= 100.5: x >= 100.7 is never reached. From the centre of Init the run starts on
+    that invariant's bound (x = 100.5), where a forced jump may be due, so it was no
+    counterexample (unknown; an audit of 2026-12-22). The run from x0 = 0, the point of
+    Init furthest from the goal, is one."""
+    path = tmp_path / "far.hhv"
+    path.write_text(textwrap.dedent("""\
+        automaton A {
+          state x;
+          input event cmd : {go};
+          mode pre { flow { der(x) = 0; } }
+          mode m { flow { der(x) = 0; } inv { x <= 100.5; } }
+          initial pre { x in box(0, 1); }
+          edge pre -> m on go reset { x := x + 100; };
+        }
+        automaton B {
+          output event cmd : {go};
+          mode n0 { output { cmd = go; } }
+          initial n0 { }
+        }
+        system S = A || B;
+        property high on S: eventually A.x >= 100.7 within 1 with { horizon = 2; };
+        """))
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.VIOLATED, result.message
+    assert "support point" in result.message
+    assert result.witness["initial_chain"]["from_state"] == [0.0]
+    assert result.witness["initial_state"] == [100.0]
