@@ -1030,8 +1030,7 @@ def _start_points(linear: _Linearised, product, mode, directions=()
         for start in _chain_starts(linear, raw, chain):
             for x0, into, how in [(start.center, found, centre)] + [
                     (start.support_vector(d), later, support) for d in directions]:
-                record = {"from_mode": _mode_name(raw), "to_mode": _mode_name(mode),
-                          "from_state": start.origin(x0).tolist(), "moves": start.moves}
+                record = start.record(x0)
                 if _enters_by_chain(linear, record, x0):
                     into.append((x0, record, how))
     return found + later
@@ -1070,24 +1069,36 @@ def _enters_by_chain(linear: _Linearised, chain: dict, x0: np.ndarray) -> bool:
     found = [(raw, steps) for m in product.initial for raw, steps in product.initial_chains[m]
              if steps and _mode_name(raw) == chain["from_mode"]
              and _mode_name(m) == chain["to_mode"] and _moves(steps) == chain["moves"]]
-    if not found:
+    read = _chain_rows(linear, *found[0]) if found else None
+    if read is None:
         return False
-    raw, steps = found[0]
+    jump, H, b, strict = read
     p = np.asarray(chain["from_state"], dtype=float)
-    if not _in_init(linear, raw, p):
+    if not _in_init(linear, found[0][0], p):
         return False
-    exact = _exact_invariant(linear, raw)
-    if exact is None:
-        return False
-    jump = linear.steps_edge(steps, exact=True)
-    H = np.vstack([exact[0]] + [np.atleast_2d(a) for a, _b in jump.guard]
-                  ).reshape(-1, linear.n)
-    b = np.concatenate([exact[1], [b for _a, b in jump.guard]])
-    strict = np.concatenate([exact[2], jump.rows_strict()]).astype(bool)
     values = H @ p
     if np.any(values[~strict] > b[~strict]) or np.any(values[strict] >= b[strict]):
         return False
     return bool(np.array_equal(jump.M @ p + jump.c, x0))
+
+
+def _chain_rows(linear: _Linearised, raw, steps):
+    """(jump, H, b, strict) of a chain of urgent edges at time 0 from the raw initial
+    mode ``raw``: the chain read exactly, and the rows H p <= b that its starting point
+    p must keep (``strict`` rows strictly): ``raw``'s invariant, the chain's guards and
+    the invariants on the way. None when one cannot be read exactly."""
+    try:
+        jump = linear.steps_edge(steps, exact=True)
+    except _Unsupported:
+        return None
+    exact = _exact_invariant(linear, raw)
+    if exact is None:
+        return None
+    H = np.vstack([exact[0]] + [np.atleast_2d(a) for a, _b in jump.guard]
+                  ).reshape(-1, linear.n)
+    b = np.concatenate([exact[1], [b for _a, b in jump.guard]])
+    strict = np.concatenate([exact[2], jump.rows_strict()]).astype(bool)
+    return jump, H, b, strict
 
 
 def _in_bounds(linear: _Linearised, xi: np.ndarray) -> bool:
@@ -1143,13 +1154,13 @@ class _ChainStart:
     vectors p of the part that keep ``rows`` (the raw mode's invariant and the chain's
     conditions, H p <= b: an LP over the part's generators, a little inside), an upper
     bound of its support function ignores the rows (only a run's check decides), and
-    :meth:`origin` gives back the point of Init that a start came from (a witness
-    reports it, ``initial_chain``)."""
+    :meth:`record` names the chain and the point of Init that a start came from (a
+    witness's ``initial_chain``)."""
 
     def __init__(self, part: CartesianProduct, jump: LinearEdge, raw, steps, rows):
-        self.part, self.jump, self.raw = part, jump, raw
-        self.moves = _moves(steps)
-        self.rows = rows
+        self.part, self.jump, self.rows = part, jump, rows
+        self.names = {"from_mode": _mode_name(raw), "to_mode": _mode_name(steps[-1].target),
+                      "moves": _moves(steps)}
         self._origins: dict[bytes, np.ndarray] = {}
 
     def _image(self, p: np.ndarray) -> np.ndarray:
@@ -1180,24 +1191,21 @@ class _ChainStart:
                 p = c + G @ lp.x
         return self._image(p)
 
-    def origin(self, x: np.ndarray) -> np.ndarray | None:
-        return self._origins.get(np.asarray(x, dtype=float).tobytes())
+    def record(self, x: np.ndarray) -> dict | None:
+        """The ``initial_chain`` of a start x that this set gave (None: not one)."""
+        origin = self._origins.get(np.asarray(x, dtype=float).tobytes())
+        return None if origin is None else {**self.names, "from_state": origin.tolist()}
 
 
 def _chain_starts(linear: _Linearised, raw, chain) -> list[_ChainStart]:
     """A :class:`_ChainStart` per part of Init in ``raw``; none when the chain cannot
     be read exactly (a strict guard, an atom that is not linear)."""
-    try:
-        jump = linear.steps_edge(chain, exact=True)
-    except _Unsupported:
+    read = _chain_rows(linear, raw, chain)
+    if read is None:
         return []
-    exact = _exact_invariant(linear, raw)
-    if exact is None:
-        return []
-    rows = (np.vstack([exact[0]] + [np.atleast_2d(a) for a, _b in jump.guard]
-                      ).reshape(-1, linear.n),
-            np.concatenate([exact[1], [b for _a, b in jump.guard]]))
-    return [_ChainStart(part, jump, raw, chain, rows) for part in _initial_parts(linear, raw)]
+    jump, H, b, _strict = read
+    return [_ChainStart(part, jump, raw, chain, (H, b))
+            for part in _initial_parts(linear, raw)]
 
 
 def _moves(steps) -> list[list[str]]:

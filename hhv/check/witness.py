@@ -234,16 +234,11 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
             "note": "w = centre + radius * xi over each disturbance's bound, held from "
                     "'from_s' until the next; each jump of 'run' is taken at its 'from_s'"}
     for S in initial:          # a start through a chain of urgent edges at time 0
-        origin = S.origin(x0) if hasattr(S, "origin") else None
-        if origin is not None:
-            found["initial_chain"] = {"from_mode": _name(S.raw), "to_mode": path[0].name,
-                                      "from_state": origin.tolist(), "moves": S.moves}
+        record = S.record(x0) if hasattr(S, "record") else None
+        if record is not None:
+            found["initial_chain"] = record
             break
     return found
-
-
-def _name(mode) -> str:
-    return "(" + ", ".join(mode) + ")"
 
 
 def _chain(piece) -> list:
