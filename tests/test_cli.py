@@ -57,7 +57,7 @@ def test_check_writes_the_report_file(specs_dir, tmp_path):
     target = tmp_path / "report.json"
     out = run("check", "--format", "json", "-o", target, specs_dir / "mission.hhv")
     assert out.returncode == 3 and out.stdout == ""
-    assert json.loads(target.read_text())["summary"]["unknown"] == 2
+    assert json.loads(target.read_text())["summary"]["unknown"] == 1
 
 
 def test_an_output_file_gets_the_mode_of_any_new_file(specs_dir, tmp_path):

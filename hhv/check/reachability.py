@@ -833,7 +833,7 @@ def check_always(model: Model, prop: Property) -> Result:
     waived = tuple((row_key(r.a, r.limit), r.modes) for r in rows)
     witness = find_witness(guide, bounds, by_name, starts,
                            [replace(r, waived=waived) for r in rows], prop.horizon,
-                           _layout(linear))
+                           _layout(linear), prop.falsify)
     if witness is not None and not _admissible(
             linear, by_name[witness["run"][0]["mode"]].parts, witness):
         witness = None
@@ -858,8 +858,8 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"already pass the limit by {excess:.4g}{_place(entry)}. Every "
                        "argument of a sine or cosine ranges over its value at zero states "
                        "there, so the enclosure's sets would contain every run of round "
-                       "0's model; its rounds were not run. No simulated witness of a "
-                       "violation was found. The sets over-approximate; smaller "
+                       f"0's model; its rounds were not run. {_no_witness(prop, True)}. "
+                       "The sets over-approximate; smaller "
                        "disturbance bounds or initial sets shrink them. The certificate "
                        "gives round 0's bound of each constraint, with its mode and time",
                        certificate=small_angle)
@@ -868,7 +868,7 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"the enclosure of the nonlinear terms did not close in {rounds} "
                        f"assume-guarantee rounds: {why}. The remainder depends on "
                        "these ranges: smaller ones (smaller disturbance bounds or initial "
-                       "sets) shrink it; no simulated witness of a violation was found. "
+                       f"sets) shrink it; {_no_witness(prop)}. "
                        "The certificate gives the bound of each constraint over the sets "
                        "with every sine and cosine at zero (round 0); `linearised` checks "
                        "the small-angle model instead, as a named approximation",
@@ -880,8 +880,17 @@ def check_always(model: Model, prop: Property) -> Result:
     text, entry = worst    # not None: a row that no set reaches cannot fail
     return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
                    f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
-                   "step may help; no simulated witness of a violation was found", None,
+                   f"step may help; {_no_witness(prop)}", None,
                    certificate)
+
+
+def _no_witness(prop: Property, first: bool = False) -> str:
+    """The unknown verdict's words on the witness search, with what to try."""
+    text = ("no simulated witness of a violation was found" + (
+        " (`falsify = N` would end the search with N rounds on the model's own flows)"
+        if not prop.falsify else f", nor by {prop.falsify} rounds of local search on the "
+        "model's own flows"))
+    return text[0].upper() + text[1:] if first else text
 
 
 def _place(entry: dict) -> str:

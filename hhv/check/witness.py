@@ -62,6 +62,12 @@ ROUNDING = 1e-12
 row it keeps, for rounding, and how far inside a strict row's bound it must stay: a
 clock met by an event is off by a few ulps. (It was 1e-9, which let a run take a guard
 x >= 1e6 + 5e-4 at x = 1e6: an audit of 2026-12-22.)"""
+FALSIFY_RADIUS = 0.5
+"""The local search's first trust region: xi may move this far in each cell."""
+FALSIFY_SMALLEST = 1e-3
+"""The local search stops when its trust region is smaller than this."""
+FALSIFY_PENALTY = 1e4
+"""What the local search's linear program pays per unit of relative row excess."""
 ROW_TOL = 1e-9
 """Two rows whose keys (:func:`row_key`) differ by at most this much, relative to
 max(1, |entry|), are the same row."""
@@ -105,7 +111,7 @@ class Row:
 
 
 def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], horizon: float,
-                 layout: dict) -> dict | None:
+                 layout: dict, falsify: int = 0) -> dict | None:
     """A simulated run that breaks a row of the property, or None.
 
     Every visit of ``guide`` (a HybridFlowpipe) whose sets pass the limit of a row
@@ -114,14 +120,19 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     them; each is traced back through the jumps that started it (each at its
     earliest time). ``modes`` maps a mode name to the analysis' mode (its flow,
     enclosure and invariant); ``layout`` names the stacked states and disturbances
-    for the report.
+    for the report. With ``falsify`` (the property's option), the visits whose sets
+    come nearest to a limit follow, nearest first, up to WITNESS_TRIES in all, and each
+    candidate ends with a local search of that many rounds on the model's own flows
+    (:func:`_falsify`): the guide's sets are those of the small-angle model in the
+    mission, which may miss a violation that the nonlinear terms make.
     """
     over = [i for i, (b, row) in enumerate(zip(bounds, rows)) if b >= row.limit]
-    if not over:
+    if not over and not falsify:
         return None
-    candidates = []
+    passing, near = [], []
     for piece in guide.pieces:
-        applying = [i for i in over if rows[i].applies(piece.mode)]
+        applying = [i for i in (range(len(rows)) if falsify else over)
+                    if rows[i].applies(piece.mode)]
         if not piece.sets or not applying:
             continue
         D = np.array([rows[i].a for i in applying])
@@ -130,12 +141,16 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
         r = int(np.argmax(excess.max(axis=0)))
         if excess[:, r].max() >= 0:
             last = int(np.flatnonzero(excess[:, r] >= 0)[-1])
-            candidates.append((float(excess[:, r].max()), applying[r], piece, last))
-    candidates.sort(key=lambda c: (len(_chain(c[2])), -c[0]))
+            passing.append((float(excess[:, r].max()), applying[r], piece, last))
+        else:
+            near.append((float(excess[:, r].max()), applying[r], piece,
+                         int(np.argmax(excess[:, r]))))
+    passing.sort(key=lambda c: (len(_chain(c[2])), -c[0]))
+    near.sort(key=lambda c: -c[0])
     programs = [LP_TRIES]           # visits left that may get the linear program
-    for _excess, i, piece, last in candidates[:WITNESS_TRIES]:
+    for _excess, i, piece, last in (passing + near)[:WITNESS_TRIES]:
         found = _witness_through(modes, starts, rows[i], piece, last, horizon, layout,
-                                 programs)
+                                 programs, falsify=falsify)
         if found is not None:
             return found
     return None
@@ -158,13 +173,14 @@ def find_region_witness(meetings, modes: dict, starts: dict, row: Row, horizon: 
 
 
 def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
-                     aim: int | None = None):
+                     aim: int | None = None, falsify: int = 0):
     """The witness along the path of visits that ends in ``piece``, or None. The run
     is simulated up to the end of the piece's set ``last``, the last one past the
     row's limit, a step beyond, and as long again as its jumps may come late (at most
     LATE_STEPS steps each, and no more than the spread of the visit's start). With
     ``aim``, the disturbance aims at the time of that set (not earlier).
-    ``programs[0]`` counts down the linear programs still allowed."""
+    ``programs[0]`` counts down the linear programs still allowed; ``falsify`` rounds
+    of local search (:func:`_falsify`) follow when they find nothing."""
     a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]
@@ -218,6 +234,11 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
             shift = program.shift(xi, states)
             if shift is None:
                 break
+    if status != "found" and falsify and any(m.U.G.shape[1] for m in linears):
+        # a.x at the end of the set ``last`` (the linear parts' best T sees only them)
+        at = min(span, dt * max(1, round(reach / dt)))
+        status, run = _falsify(path, edges, entries, linears, a, x0, at, dt, span, row,
+                               falsify)
     if status != "found":
         return None
     (time_s, value, mode_name, visit), segments, times = run
@@ -569,9 +590,14 @@ class _Program:
     than adding the broken rows round by round). ``solve(shift)`` moves each row's
     bound by ``shift`` (the model's own flows minus the linear ones along the last
     run, over each grid step: what the linear program cannot see, the nonlinear terms
-    and the peaks between grid points)."""
+    and the peaks between grid points).
 
-    def __init__(self, linears, edges, entries, a, x0, T: float, dt: float, span: float):
+    With ``along`` (per grid step, (Phi, drift, Gamma) of the model's own flows
+    linearised along a simulated run: :func:`_linearised`) the steps are those instead
+    of the linear parts', and :meth:`near` solves the program within a trust region."""
+
+    def __init__(self, linears, edges, entries, a, x0, T: float, dt: float, span: float,
+                 along: list | None = None):
         self.span = entries[-1] + span
         cell = _Cells()
         total = entries[-1] + T
@@ -589,12 +615,21 @@ class _Program:
         rows, free, limits, scales = [], [], [], []
         self.samples = [[] for _ in linears]       # per visit: its grid times
         self.H = []                                # per sample: its rows
-        for (j, s0, s1), col in zip(self.cells, self.columns):
+        self.grid = []                             # every grid step: (visit, t0, t1, cell)
+        self.every = [[] for _ in linears]         # per visit: the ends of all its steps
+        self.invariants = []                       # per grid step: the rows (H, b) it keeps
+        for c, ((j, s0, s1), col) in enumerate(zip(self.cells, self.columns)):
             mode = linears[j]
             H = np.array([r for r, _b in mode.invariant]).reshape(-1, x0.size)
             b = np.array([b for _r, b in mode.invariant])
             for t0, t1 in _grid(s0, s1, dt):
-                Phi, drift, Gamma = cell(mode, t1 - t0)
+                if along is None:
+                    Phi, drift, Gamma = cell(mode, t1 - t0)
+                else:
+                    Phi, drift, Gamma = along[len(self.grid)]
+                self.grid.append((j, t0, t1, c))
+                self.every[j].append(t1)
+                self.invariants.append((H, b))
                 X = Phi @ X
                 X[:, 0] += drift
                 X[:, 1 + col:1 + col + Gamma.shape[1]] += Gamma
@@ -652,6 +687,38 @@ class _Program:
                          bounds=[(-1.0, 1.0)] * width + [(0.0, 1.0)], method="highs")
         return safest.x[:width] if safest.status == 0 else found.x
 
+    def near(self, centre: np.ndarray, radius: float) -> np.ndarray | None:
+        """xi within ``radius`` of ``centre`` in every cell (and in [-1, 1]) that makes
+        a.x(T) largest, the rows kept where they can be: each row's excess over its
+        bound (relative to max(1e-3, |b|)) is a slack, one for all rows, that costs
+        FALSIFY_PENALTY per unit, so a run that breaks a row is pulled back inside
+        first. A row that no xi in the region can break is left out. None if HiGHS
+        fails."""
+        lo = np.maximum(-1.0, centre - radius)
+        hi = np.minimum(1.0, centre + radius)
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        binding = self.A @ mid + np.abs(self.A) @ half > self.b if self.b.size else \
+            np.zeros(0, dtype=bool)
+        A = np.hstack([self.A[binding], -self.scales[binding, None]])
+        cost = np.append(self.objective, FALSIFY_PENALTY)
+        rows = {"A_ub": A, "b_ub": self.b[binding]} if np.any(binding) else {}
+        found = linprog(cost, **rows, bounds=list(zip(lo, hi)) + [(0.0, None)],
+                        method="highs")
+        return np.clip(found.x[:-1], lo, hi) if found.status == 0 else None
+
+    def excess(self, states: list) -> float:
+        """The largest excess of a row over its bound (relative to max(1e-3, |b|)) on
+        ``states`` (one n x m array per grid step, as :func:`_run` collects them for
+        ``every``), 0 if the run keeps every row; inf if it stopped early."""
+        if len(states) != len(self.grid):
+            return math.inf
+        worst = 0.0
+        for (H, b), x in zip(self.invariants, states):
+            if b.size:
+                over = ((H @ x).max(axis=1) - b) / np.maximum(1e-3, np.abs(b))
+                worst = max(worst, float(over.max()))
+        return worst
+
     def plan(self, xi: np.ndarray) -> list:
         """The cells (from, to, xi) per visit; the centre disturbance after T."""
         plan = [[] for _ in self.samples]
@@ -669,6 +736,84 @@ class _Program:
         actual = np.concatenate([(H @ x).max(axis=1) for H, x in zip(self.H, states)]) \
             if states else np.zeros(0)
         return actual - (self.free + self.A @ xi)
+
+
+def _linearised(program: _Program, path, edges, x0: np.ndarray, xi: np.ndarray,
+                states: list) -> list:
+    """(Phi, drift, Gamma) of every grid step of ``program``: the model's own flow
+    linearised at the state where the step starts on the simulated run (``states``, as
+    :meth:`_Program.excess` takes them), Phi = exp(J h) and Gamma = int_0^h exp(J s) ds G
+    (one matrix exponential), J the flow's Jacobian by forward differences; the drift
+    makes the run itself exact: x(t1) = Phi x(t0) + drift + Gamma xi."""
+    along, x, visit = [], x0, 0
+    for (j, t0, t1, c), points in zip(program.grid, states):
+        for k in range(visit, j):                  # the jumps since the last step
+            x = edges[k].M @ x + edges[k].c
+        visit = j
+        mode = path[j]
+        G = mode.U.G
+        col, q = program.columns[c], program.widths[c]
+        xi_c = xi[col:col + q]
+        field = _field(mode.A, mode.U.c + G @ xi_c, mode.enclosure)
+        f0 = field(x)
+        n = x.size
+        J = np.empty((n, n))
+        for i in range(n):
+            h = 1e-7 * max(1.0, abs(x[i]))
+            y = x.copy()
+            y[i] += h
+            J[:, i] = (field(y) - f0) / h
+        aug = np.zeros((n + q, n + q))
+        aug[:n, :n], aug[:n, n:] = J * (t1 - t0), G * (t1 - t0)
+        step = expm(aug)
+        Phi, Gamma = step[:n, :n], step[:n, n:]
+        end = points[:, -1]
+        along.append((Phi, end - Phi @ x - Gamma @ xi_c, Gamma))
+        x = end
+    return along
+
+
+def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: float,
+             row: Row, rounds: int):
+    """A local search for a run that passes the row, on the model's own flows: up to
+    ``rounds`` trust-region steps of successive linear programming (as in sequential
+    convex programming for trajectory optimisation). Each step linearises the flows
+    along the current simulated run (:func:`_linearised`), solves the program of
+    :class:`_Program` (a.x(T) largest, the invariant rows kept at the grid points)
+    within a box of the current disturbance (:meth:`_Program.near`), and simulates the
+    result; a run that keeps the invariants and raises a.x(T), or that breaks them less,
+    is the next current one, and the box grows; otherwise it halves. From the centre
+    disturbance. Returns _run's (status, run)."""
+    base = _Program(linears, edges, entries, a, x0, T, dt, span)
+    xi = np.zeros(base.objective.size)
+    radius, current = FALSIFY_RADIUS, None
+    for _round in range(rounds + 1):
+        states = []
+        status, run = _run(path, edges, entries, base.plan(xi), row, x0, dt, base.every,
+                           states)
+        if status == "found":
+            return status, run
+        excess = base.excess(states)
+        if excess == math.inf:
+            if current is None:
+                return status, None
+            radius *= 0.5
+        else:
+            value = float(a @ states[-1][:, -1])
+            if current is None or (excess <= 0 and (current[2] > 0 or value > current[1])) \
+                    or (current[2] > 0 and excess < current[2]):
+                along = _linearised(base, path, edges, x0, xi, states)
+                current = (xi, value, excess, _Program(linears, edges, entries, a, x0, T,
+                                                       dt, span, along))
+                radius = min(1.0, 2.0 * radius) if _round else radius
+            else:
+                radius *= 0.5
+        if radius < FALSIFY_SMALLEST:
+            break
+        xi = current[3].near(current[0], radius)
+        if xi is None:
+            break
+    return "none", None
 
 
 def _append(cells: list, s0: float, s1: float, xi: np.ndarray) -> None:

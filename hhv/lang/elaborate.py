@@ -46,7 +46,7 @@ from hhv.model.property import (
     PropertyKind,
 )
 from hhv.model.system import Connection, System
-from hhv.model.units import KNOWN, SECOND, Unit, unit_from_factors
+from hhv.model.units import DIMENSIONLESS, KNOWN, SECOND, Unit, unit_from_factors
 from hhv.sets import Box, ConvexSet, Ellipsoid, Point, Zonotope
 
 #: Largest number of entries in a matrix built by zeros/ones/eye.
@@ -941,16 +941,24 @@ class Elaborator:
             within = self._time(constants, item.within, "the bound of 'within'")
         options: dict[str, float] = {}
         for option in item.options:
-            if option.name.text not in ("horizon", "step"):
+            if option.name.text not in ("horizon", "step", "falsify"):
                 _fail(Code.BAD_OPTION, f"unknown option '{option.name.text}'", option.name.span,
-                      hint="options are: horizon, step")
+                      hint="options are: horizon, step, falsify")
             if option.name.text in options:
                 _fail(Code.DUPLICATE_NAME, f"option '{option.name.text}' is set twice",
                       option.name.span)
-            options[option.name.text] = self._time(constants, option.value, option.name.text)
+            if option.name.text == "falsify":
+                if item.kind != "always":
+                    _fail(Code.BAD_OPTION, "'falsify' is an option of 'always' properties",
+                          option.name.span)
+                options["falsify"] = self._count(constants, option.value, "falsify")
+            else:
+                options[option.name.text] = self._time(constants, option.value,
+                                                       option.name.text)
         return Property(item.name.text, system.name, PropertyKind(item.kind), predicate,
                         self.module.text_of(item.span), within, options.get("horizon"),
-                        options.get("step"), item.span, events, loop, item.linearised)
+                        options.get("step"), item.span, events, loop, item.linearised,
+                        int(options.get("falsify", 0)))
 
     def _loop(self, item: ast.PropertyDecl, scope: Scope, system: System) -> LoopQuery:
         decl = item.loop
@@ -1070,6 +1078,16 @@ class Elaborator:
         if value.value[0, 0] <= 0:
             _fail(Code.BAD_OPTION, f"{what} must be positive", node.span)
         return float(value.value[0, 0])
+
+    def _count(self, builder: ExprBuilder, node: ast.Expr, what: str) -> int:
+        value = builder.build(node)
+        if not isinstance(value, E.Const) or value.shape != (1, 1):
+            _fail(Code.NOT_CONSTANT, f"{what} must be a constant scalar count", node.span)
+        _check_units(value.unit, DIMENSIONLESS, node.span, what)
+        count = float(value.value[0, 0])
+        if count < 0 or count != int(count):
+            _fail(Code.BAD_OPTION, f"{what} must be a whole number, 0 or more", node.span)
+        return int(count)
 
     def _predicate(self, node, scope: Scope, system: System):
         if isinstance(node, ast.PAnd):

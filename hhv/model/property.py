@@ -131,7 +131,9 @@ class Property:
     ``events`` are the events of ``entering ... requires``; ``loop`` is the closed
     loop of ``hinf``, ``bounded`` and ``stable_switching``. ``linearised`` (always)
     replaces the flows by their first-order Taylor polynomials at zero states, the
-    small-angle model: an approximation, named in the verdict.
+    small-angle model: an approximation, named in the verdict. ``falsify`` (always)
+    is how many rounds of local search on the model's own flows may look for a
+    witness when the proof fails (the option of the same name; 0 by default).
     """
 
     name: str
@@ -146,6 +148,7 @@ class Property:
     events: tuple[str, ...] = ()
     loop: LoopQuery | None = None
     linearised: bool = False  # always: analyse the small-angle model (a named approximation)
+    falsify: int = 0          # always: rounds of local search for a witness (0: none)
 
 
 def conjuncts(predicate) -> list:

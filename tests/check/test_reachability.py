@@ -124,23 +124,18 @@ def test_a_row_required_in_some_modes_only(tmp_path):
 
 
 def test_mission_is_unknown_with_the_reason(specs_dir):
-    """The small-angle model's sets stay below the attitude and flapping limits (the
-    lead-in of each visit; in Emergency, which every task enters on a Fault, the
-    bounds of the union of the entering sets rather than their interval hull), so
-    the enclosure's rounds run for both, and they do not close: the heading is not
-    held, and the message names it."""
+    """The small-angle model's sets stay below the flapping limits (the lead-in of each
+    visit; in Emergency, which every task enters on a Fault, the bounds of the union of
+    the entering sets rather than their interval hull), so the enclosure's rounds run,
+    and they do not close: the heading is not held, and the message names it."""
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
-    for name in ("attitude", "flapping"):
-        result = found[name]
-        assert result.verdict is Verdict.UNKNOWN
-        assert "did not close" in result.message and "x_out[3]" in result.message
-        assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in result.message
-        assert "`linearised` checks the small-angle model instead" in result.message
-        rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
-        assert len(rows) == 4 and max(r["bound"] - r["limit"] for r in rows) < 0
-    worst = max(found["attitude"].certificate["small_angle_model"]["constraints"],
-                key=lambda r: r["bound"])
-    assert worst["bound"] < 0.42     # 0.540 rad from the interval hull of the starts
+    result = found["flapping"]
+    assert result.verdict is Verdict.UNKNOWN
+    assert "did not close" in result.message and "x_out[3]" in result.message
+    assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in result.message
+    assert "`linearised` checks the small-angle model instead" in result.message
+    rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
+    assert len(rows) == 4 and max(r["bound"] for r in rows) < 0.25
 
 
 GROWING = """\
@@ -168,6 +163,52 @@ def test_an_enclosure_that_does_not_close_is_unknown(tmp_path):
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN
     assert "did not close" in result.message and "A.y[0]" in result.message
+
+
+TURNING = """\
+automaton A {
+  state psi [rad];
+  state v [m/s];
+  state p [m];
+  input disturbance d in box(-0.2, 0.2);
+  mode m { flow { der(psi) = d; der(v) = 1; der(p) = v * sin(psi); } }
+  initial m { psi in point(0); v in point(0); p in point(0); }
+}
+automaton B {
+  mode n { }
+  initial n { }
+}
+system S = A || B;
+property stays on S: always A.p > -5 [m] with { horizon = 5 [s]; step = 0.01 [s];%s };
+"""
+
+
+@pytest.mark.parametrize("rounds", [0, 20])
+def test_the_local_search_finds_what_the_linear_parts_miss(tmp_path, rounds):
+    """p' = v sin(psi), v = t, psi' = d in [-0.2, 0.2]: under d = -0.2, p(5) = -(sin(1)/0.04
+    - 5 cos(1)/0.2) = -7.53 m, past -5. The flows' linear parts at zero have p' = 0, so
+    the bang-bang disturbance (every sign +1 where a.x does not see it) and the sets with
+    sin(psi) at 0 miss it, and the verdict is unknown; `falsify` linearises the flows
+    along the run (at psi = 0 the sensitivity of p to psi is v) and finds it. The witness
+    is replayed here on the spec's own flow, by its closed form for piecewise-constant d."""
+    path = tmp_path / "turning.hhv"
+    path.write_text(TURNING % ("" if not rounds else f" falsify = {rounds};"))
+    (result,) = check_file(path)
+    if not rounds:
+        assert result.verdict is Verdict.UNKNOWN
+        return
+    assert result.verdict is Verdict.VIOLATED
+    witness = result.witness
+    segments = witness["disturbance"]
+    ends = [s["from_s"] for s in segments[1:]] + [witness["time_s"]]
+    y = np.zeros(3)
+    for segment, end in zip(segments, ends):
+        d = 0.2 * segment["xi"][0]
+        solution = solve_ivp(lambda _t, y, d=d: [d, 1.0, y[1] * np.sin(y[0])],
+                             (segment["from_s"], end), y, rtol=1e-11, atol=1e-12)
+        y = solution.y[:, -1]
+    assert y[2] <= -5 + 1e-6
+    assert witness["time_s"] <= 5
 
 
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
@@ -288,6 +329,38 @@ def test_speed_witness_replays_on_the_spec_flows(repo_root):
     vx = _offset(witness, "Regulation.x_in", 11)
     y = _replay(load(path, import_root=repo_root), witness)
     assert abs(y[vx]) >= 3.5 - 1e-6
+
+
+def test_attitude_witness_replays_on_the_spec_flows(repo_root):
+    """Attitude: the small-angle sets stay below the limit, so only the local search on
+    the model's own flows (`falsify`) finds the run. In the velocity task (vc) the
+    vertical wind turns the heading, so the helicopter flies off the reference that moves
+    at v_vel along the ground's x axis; the circle task (pc) starts tens of metres off
+    it, and the position loop's command tilts the helicopter past pi/6 before the speed
+    row of Inv_R is near its bound."""
+    from hhv.lang.loader import load
+
+    path = repo_root / "docs" / "examples" / "mission_attitude.hhv"
+    (result,) = check_file(path, import_root=repo_root)
+    assert result.verdict is Verdict.VIOLATED
+    witness = result.witness
+    assert witness["mode"] == "(PathC_s, PathC_p, pc)"
+    model = load(path, import_root=repo_root)
+    x_in = _offset(witness, "Regulation.x_in", 11)
+    x_out = _offset(witness, "Regulation.x_out", 4)
+    ref = _offset(witness, "OfflinePlanner.ref", 4)
+    y = _replay(model, witness)
+    assert max(abs(y[x_in + 4]), abs(y[x_in + 5])) >= np.pi / 6 - 1e-6
+    # every other row of Inv_R holds on the way: speed, yaw rate, altitude, flapping
+    times = np.linspace(0.0, witness["time_s"], 4000, endpoint=False)
+    states = _replay(model, witness, at=times)
+    assert np.abs(states[:, [x_in, x_in + 1, x_in + 8]]).max() < 3.5
+    assert np.abs(states[:, x_in + 9]).max() < np.radians(15)
+    assert states[:, x_out + 2].max() < 2.0
+    assert np.abs(states[:, x_in + 6:x_in + 8]).max() < np.pi / 6
+    # the circle task starts far off its reference
+    entry = np.searchsorted(times, 126.0)
+    assert np.abs(states[entry, ref:ref + 2] - states[entry, x_out:x_out + 2]).max() > 20
 
 
 def test_tracking_witness_replays_on_the_spec_flows(repo_root):

@@ -159,5 +159,6 @@ def test_formation_system_and_its_layers(formation):
 
 def test_properties_of_the_case_study_are_declared(mission):
     names = {p.name: p for p in mission.own_properties()}
-    assert {"attitude", "flapping", "tasks_reachable"} <= set(names)
-    assert names["attitude"].horizon == 210 and names["attitude"].step == 0.05
+    assert {"flapping", "tasks_reachable"} <= set(names)
+    assert names["flapping"].horizon == 210 and names["flapping"].step == 0.05
+    assert names["flapping"].falsify == 0

@@ -605,6 +605,30 @@ def test_bad_option_not_positive(tmp_path):
     expect(d, Code.BAD_OPTION, 4, 51, "step must be positive")
 
 
+@pytest.mark.parametrize("value, message", [
+    ("-1", "falsify must be a whole number, 0 or more"),
+    ("2.5", "falsify must be a whole number, 0 or more"),
+    ("3 [s]", "unit mismatch in falsify"),
+])
+def test_bad_falsify(tmp_path, value, message):
+    d = property_error(tmp_path, f"falsify = {value};")
+    expect(d, Code.BAD_OPTION if "whole" in message else Code.UNIT_MISMATCH, 4, 54, message)
+
+
+def test_falsify_only_on_always(tmp_path):
+    d = single(tmp_path, TWO_AUTOMATA + "property p on S: never A.x > 1 [m] "
+               "with { falsify = 3; };\n")
+    expect(d, Code.BAD_OPTION, 4, 43, "'falsify' is an option of 'always' properties")
+
+
+def test_falsify_is_read(tmp_path):
+    path = tmp_path / "f.hhv"
+    path.write_text(TWO_AUTOMATA + "property p on S: always A.x < 1 [m] "
+                    "with { horizon = 1 [s]; falsify = 7; };\n")
+    (prop,) = load(path).own_properties()
+    assert prop.falsify == 7
+
+
 def test_not_constant(tmp_path):
     d = property_error(tmp_path, "horizon = A.x;")
     # the caret is on the state 'x' of 'A.x'

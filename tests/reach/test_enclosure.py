@@ -13,7 +13,7 @@ from hhv.model.expr import atom_polynomial, evaluate
 
 @pytest.fixture(scope="module")
 def mission_product(mission):
-    prop = next(p for p in mission.own_properties() if p.name == "attitude")
+    prop = next(p for p in mission.own_properties() if p.name == "flapping")
     linear = _Linearised(mission, prop)
     return linear, compose(linear.system, explain=False)
 
@@ -110,7 +110,7 @@ from hhv.check.reachability import _Linearised
 from hhv.compose.product import analysed_product
 from hhv.lang.loader import load
 model = load(Path(sys.argv[1]))
-prop = next(p for p in model.own_properties() if p.name == "attitude")
+prop = next(p for p in model.own_properties() if p.name == "flapping")
 linear = _Linearised(model, prop)
 digest = hashlib.sha256()
 for mode in analysed_product(linear.system).modes:
