@@ -1,8 +1,8 @@
 """The Fig. 10 mission: the time, peak memory and verdicts of its Inv_R properties.
 
-Runs `hhv check --format json` on specs/helicopter/mission.hhv (attitude, flapping)
-and on the findings in docs/examples/ (above_ground, yaw_rate and mission_ends; speed;
-tracking),
+Runs `hhv check --format json` on specs/helicopter/mission.hhv (flapping and the
+discrete properties) and on the findings in docs/examples/ (above_ground, yaw_rate and
+mission_ends; speed; attitude; tracking),
 each file in its own process, as a user or a CI job runs it, and prints per file the
 wall time (start-up and imports included) and the peak resident memory (of the largest
 process: `hhv check` forks one worker per processor, `--jobs` of docs/cli.md, and the
@@ -35,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FILES = [ROOT / "specs" / "helicopter" / "mission.hhv",
          ROOT / "docs" / "examples" / "mission_findings.hhv",
          ROOT / "docs" / "examples" / "mission_speed.hhv",
+         ROOT / "docs" / "examples" / "mission_attitude.hhv",
          ROOT / "docs" / "examples" / "mission_tracking.hhv"]
 
 

@@ -28,7 +28,7 @@ small-angle model; for it, the search below is exact up to its time grid):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -97,7 +97,9 @@ class Row:
     and limits s), S x <= s as well: for ``never P``, the state lies in P's region.
     ``waived``: the invariant rows that the property restates, as (row key, the modes
     where it applies or None); a witness need not keep them there (docs/reachability.md
-    4, requirements), and keeps every other invariant row."""
+    4, requirements), and keeps every other invariant row. ``siblings``: the property's
+    other rows (without ``side``); a run aimed at this row reports the first of them
+    all that it breaks, so that the witness gives the property's first failure."""
 
     text: str
     a: np.ndarray
@@ -105,6 +107,7 @@ class Row:
     modes: frozenset[str] | None = None
     side: tuple[np.ndarray, np.ndarray] | None = None
     waived: tuple = ()
+    siblings: tuple = ()
 
     def applies(self, mode: str) -> bool:
         return self.modes is None or mode in self.modes
@@ -149,7 +152,8 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     near.sort(key=lambda c: -c[0])
     programs = [LP_TRIES]           # visits left that may get the linear program
     for _excess, i, piece, last in (passing + near)[:WITNESS_TRIES]:
-        found = _witness_through(modes, starts, rows[i], piece, last, horizon, layout,
+        aimed = replace(rows[i], siblings=tuple(r for k, r in enumerate(rows) if k != i))
+        found = _witness_through(modes, starts, aimed, piece, last, horizon, layout,
                                  programs, falsify=falsify)
         if found is not None:
             return found
@@ -241,11 +245,11 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
                                falsify)
     if status != "found":
         return None
-    (time_s, value, mode_name, visit), segments, times = run
+    (time_s, value, mode_name, visit, broken), segments, times = run
     if time_s > horizon * (1 + 1e-12):
         return None            # late guards moved the violation past the horizon
-    found = {"kind": "simulated run", "constraint": row.text, "mode": mode_name,
-            "time_s": time_s, "value": value, "limit": limit,
+    found = {"kind": "simulated run", "constraint": broken.text, "mode": mode_name,
+            "time_s": time_s, "value": value, "limit": broken.limit,
             "run": [{"mode": v.mode, "from_s": t}           # up to the violation's visit
                     for v, t in zip(chain[:visit + 1], times[:visit + 1])],
             "initial_state": x0.tolist(),
@@ -283,6 +287,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
     a broken invariant does not stop the simulation (the verdict stays "blocked")."""
     a, limit = row.a, row.limit
     tol = WITNESS_TOL * max(1.0, abs(limit))
+    aimed = (row,) + row.siblings
     blocked = False
     segments = []
     times = list(entries)
@@ -315,14 +320,12 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             if samples is not None:     # the states over each grid step that ends here
                 states.extend(sol.sol(np.clip(np.linspace(t - dt, t, 6)[1:] + delay, s0, s1))
                               for t in samples[j] if s0 + 1e-12 < t + delay <= s1 + 1e-12)
-            t_hit = None
-            if row.applies(mode.name) and row.side is None:
-                over = np.flatnonzero(a @ sol.y >= limit + tol)
-                if over.size:           # the first instant past the limit, on the dense output
-                    t_hit = float(sol.t[over[0]])
-                    if over[0] > 0:
-                        t_hit = brentq(lambda t, dense=sol.sol: float(a @ dense(t)) - limit
-                                       - tol, float(sol.t[over[0] - 1]), t_hit, xtol=1e-9)
+            t_hit, broken = None, row
+            if row.side is None:          # the first instant past a limit, of any row aimed at
+                for r in aimed:
+                    t_r = _passes(sol, r) if r.applies(mode.name) else None
+                    if t_r is not None and (t_hit is None or t_r < t_hit):
+                        t_hit, broken = t_r, r
             elif row.applies(mode.name):  # inside a region: its rows at once, on a fine grid
                 S, s = row.side
                 grid = np.linspace(s0, s1, max(2, int(math.ceil(10 * (s1 - s0) / dt)) + 1))
@@ -337,7 +340,7 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 if samples is None:
                     return "blocked", None
             if t_hit is not None and not blocked:
-                crossing = (t_hit, float(a @ sol.sol(t_hit)), mode.name, j)
+                crossing = (t_hit, float(broken.a @ sol.sol(t_hit)), mode.name, j, broken)
                 return "found", (crossing, segments, times)
             x, t = sol.y[:, -1], s1
         if j + 1 < len(path):
@@ -360,6 +363,20 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 return "blocked", None      # the sets' guard holds, not every condition
             x = edge.M @ x + edge.c
     return ("blocked" if blocked else "none"), None
+
+
+def _passes(sol, row: Row) -> float | None:
+    """The first instant where a simulated piece passes the row's limit (by WITNESS_TOL,
+    relative), on its dense output; None if it does not."""
+    level = row.limit + WITNESS_TOL * max(1.0, abs(row.limit))
+    over = np.flatnonzero(row.a @ sol.y >= level)
+    if not over.size:
+        return None
+    t_hit = float(sol.t[over[0]])
+    if over[0] > 0:
+        t_hit = brentq(lambda t: float(row.a @ sol.sol(t)) - level, float(sol.t[over[0] - 1]),
+                       t_hit, xtol=1e-9)
+    return t_hit
 
 
 def _dense(sol, t0: float, t1: float) -> np.ndarray:

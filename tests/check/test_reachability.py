@@ -318,6 +318,13 @@ def test_above_ground_witness_replays_on_the_spec_flows(repo_root):
     assert y[z] >= 2.0 - 1e-6    # at the ground (z = h_start)
 
 
+def _up_to(witness) -> np.ndarray:
+    """4,000 times before the witness' time, then one 1e-9 s before it, where its row is
+    within 1e-6 of the limit (a replay gives states before the time only)."""
+    return np.append(np.linspace(0.0, witness["time_s"], 4000, endpoint=False),
+                     witness["time_s"] - 1e-9)
+
+
 def test_speed_witness_replays_on_the_spec_flows(repo_root):
     from hhv.lang.loader import load
 
@@ -326,9 +333,12 @@ def test_speed_witness_replays_on_the_spec_flows(repo_root):
     assert result.verdict is Verdict.VIOLATED
     witness = result.witness
     assert witness["mode"] == "(PathC_s, PathC_p, pc)" and len(witness["run"]) > 5
-    vx = _offset(witness, "Regulation.x_in", 11)
-    y = _replay(load(path, import_root=repo_root), witness)
-    assert abs(y[vx]) >= 3.5 - 1e-6
+    # the witness names the first row of the property that the run breaks
+    axis = {"Vx": 0, "Vy": 1, "Vz": 8}[witness["constraint"].split(".")[2].split(")")[0]]
+    x_in = _offset(witness, "Regulation.x_in", 11)
+    states = _replay(load(path, import_root=repo_root), witness, at=_up_to(witness))
+    assert abs(states[-1, x_in + axis]) >= 3.5 - 1e-6
+    assert np.abs(states[:-1, [x_in, x_in + 1, x_in + 8]]).max() < 3.5
 
 
 def test_attitude_witness_replays_on_the_spec_flows(repo_root):
@@ -345,15 +355,14 @@ def test_attitude_witness_replays_on_the_spec_flows(repo_root):
     assert result.verdict is Verdict.VIOLATED
     witness = result.witness
     assert witness["mode"] == "(PathC_s, PathC_p, pc)"
-    model = load(path, import_root=repo_root)
     x_in = _offset(witness, "Regulation.x_in", 11)
     x_out = _offset(witness, "Regulation.x_out", 4)
     ref = _offset(witness, "OfflinePlanner.ref", 4)
-    y = _replay(model, witness)
-    assert max(abs(y[x_in + 4]), abs(y[x_in + 5])) >= np.pi / 6 - 1e-6
+    times = _up_to(witness)
+    states = _replay(load(path, import_root=repo_root), witness, at=times)
+    assert max(abs(states[-1, x_in + 4]), abs(states[-1, x_in + 5])) >= np.pi / 6 - 1e-6
     # every other row of Inv_R holds on the way: speed, yaw rate, altitude, flapping
-    times = np.linspace(0.0, witness["time_s"], 4000, endpoint=False)
-    states = _replay(model, witness, at=times)
+    states = states[:-1]
     assert np.abs(states[:, [x_in, x_in + 1, x_in + 8]]).max() < 3.5
     assert np.abs(states[:, x_in + 9]).max() < np.radians(15)
     assert states[:, x_out + 2].max() < 2.0
