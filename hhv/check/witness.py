@@ -351,6 +351,8 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 # until the guard holds, at most LATE_STEPS steps
                 if edge.exact is None:
                     return "blocked", None
+                if not segments or np.any(segments[-1][1] != xi):
+                    segments.append((t, xi))   # an empty plan (a visit of no time): 0
                 late = _flow(mode, xi, t, t + LATE_STEPS * dt, x,
                              _below(_awaited(edge.exact, x)))
                 if late is None or not late.t_events[0].size:

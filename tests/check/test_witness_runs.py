@@ -1,8 +1,12 @@
 """A witness is a run of the model: it starts in Init, keeps every disturbance in its
 bound, every invariant between the solver's steps and every guard it jumps by, exactly
-(not up to 1e-9 of a large bound). Each case is a false verdict that an audit of
-2026-12-22 found (an independent replayer with exact exponentials on a 1e-4 s grid),
-reduced to a few lines; each fails on the code before its fix."""
+(not up to 1e-9 of a large bound), and its record replays it. Each case is a false
+verdict, or a record that does not replay, that an audit of 2026-12-22 found (an
+independent replayer with exact exponentials on a 1e-4 s grid; the last case, a replayer
+of the mission's witnesses), reduced to a few lines; each fails on the code before its
+fix."""
+
+import math
 
 import numpy as np
 import pytest
@@ -249,3 +253,43 @@ automaton A {
 }
 """ + TAIL + "property s9 on S: eventually A in m2 within 2;\n")
     assert found["s9"].verdict is not Verdict.VIOLATED, found["s9"].message
+
+
+def test_a_witness_records_the_disturbance_of_a_visit_that_waits_for_its_guard(tmp_path):
+    """The sets let m be left at once (their entry set passes x >= 1.05), so the plan
+    gives m no time and no disturbance; the run, entering m at x = 1, flows on until
+    its guard holds, with d = 0, but the record kept the disturbance of w (d = 0.5)
+    held through m, and a replay of the record left m 0.017 s early (an audit of
+    2026-12-22). Replayed here in closed form: each flow is x' or y' = 1 + d."""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x; state y;
+  input disturbance d in box([-0.5], [0.5]);
+  mode w { flow { der(x) = 1 + d; der(y) = 0; } inv { x <= 1; } }
+  mode m { flow { der(x) = 1 + d; der(y) = 0; } inv { x <= 1.05; } }
+  mode c { flow { der(x) = 0; der(y) = 1 + d; } }
+  initial w { x in point(0); y in point(0); }
+  edge w -> m when x >= 1;
+  edge m -> c when x >= 1.05;
+}
+""" + TAIL + """\
+property p on S: always A.y <= 0.5 with { horizon = 4; step = 0.1; };
+""")
+    witness = found["p"].witness
+    assert found["p"].verdict is Verdict.VIOLATED and witness is not None
+    cells = [(c["from_s"], 0.5 * c["xi"][0]) for c in witness["disturbance"]]
+
+    def reach(t: float, value: float, goal: float) -> float:
+        """The time at which z' = 1 + d(t) takes z from ``value`` at t to ``goal``."""
+        while True:
+            d = next(d for s, d in reversed(cells) if s <= t + 1e-12)
+            end = min([s for s, _d in cells if s > t + 1e-12], default=math.inf)
+            if value + (1 + d) * (end - t) >= goal:
+                return t + (goal - value) / (1 + d)
+            value, t = value + (1 + d) * (end - t), end
+
+    enter_m = reach(0.0, 0.0, 1.0)
+    enter_c = reach(enter_m, 1.0, 1.05)
+    run = [v["from_s"] for v in witness["run"]]
+    assert run == pytest.approx([0.0, enter_m, enter_c], abs=1e-6)
+    assert witness["time_s"] == pytest.approx(reach(enter_c, 0.0, 0.5), abs=1e-5)
