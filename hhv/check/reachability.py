@@ -888,8 +888,8 @@ def _no_witness(prop: Property, first: bool = False) -> str:
     """The unknown verdict's words on the witness search, with what to try."""
     text = ("no simulated witness of a violation was found" + (
         " (`falsify = N` would end the search with N rounds on the model's own flows)"
-        if not prop.falsify else f", nor by {prop.falsify} rounds of local search on the "
-        "model's own flows"))
+        if not prop.falsify else f", nor by a local search of up to {prop.falsify} rounds on "
+        "the model's own flows"))
     return text[0].upper() + text[1:] if first else text
 
 

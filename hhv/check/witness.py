@@ -68,6 +68,9 @@ FALSIFY_SMALLEST = 1e-3
 """The local search stops when its trust region is smaller than this."""
 FALSIFY_PENALTY = 1e4
 """What the local search's linear program pays per unit of relative row excess."""
+FALSIFY_STILL = 1e-9
+"""The local search stops, on a run that keeps the rows, when its program expects
+a.x(T) to rise by less than this (relative to max(1, |limit|)) in the trust region."""
 ROW_TOL = 1e-9
 """Two rows whose keys (:func:`row_key`) differ by at most this much, relative to
 max(1, |entry|), are the same row."""
@@ -802,7 +805,9 @@ def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: fl
     within a box of the current disturbance (:meth:`_Program.near`), and simulates the
     result; a run that keeps the invariants and raises a.x(T), or that breaks them less,
     is the next current one, and the box grows; otherwise it halves. From the centre
-    disturbance. Returns _run's (status, run)."""
+    disturbance; it stops when the box is below FALSIFY_SMALLEST, or when the current
+    run keeps the rows and the program expects no rise (FALSIFY_STILL). Returns _run's
+    (status, run)."""
     base = _Program(linears, edges, entries, a, x0, T, dt, span)
     xi = np.zeros(base.objective.size)
     radius, current = FALSIFY_RADIUS, None
@@ -831,6 +836,11 @@ def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: fl
             break
         xi = current[3].near(current[0], radius)
         if xi is None:
+            break
+        # a run that keeps the rows, where the program sees nothing better in the box:
+        # nor will it in the smaller boxes of the rounds left
+        rise = float(current[3].objective @ (current[0] - xi))
+        if current[2] <= 0 and rise <= FALSIFY_STILL * max(1.0, abs(row.limit)):
             break
     return "none", None
 

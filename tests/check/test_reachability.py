@@ -211,6 +211,29 @@ def test_the_local_search_finds_what_the_linear_parts_miss(tmp_path, rounds):
     assert witness["time_s"] <= 5
 
 
+def test_the_local_search_stops_where_its_program_sees_nothing_better(tmp_path,
+                                                                      monkeypatch):
+    """The lowest p(5) is -7.53 m (psi = -0.2 t, sin increasing on [-1, 0]), so no run
+    passes -7.6; the search reaches d = -0.2 in its first rounds, and from there its
+    program expects nothing better in any box. It used to halve its box down to 1e-3
+    anyway: 12 programs where 3 see the optimum."""
+    from hhv.check import witness
+    programs = []
+    near = witness._Program.near
+
+    def counted(self, centre, radius):
+        programs.append(radius)
+        return near(self, centre, radius)
+
+    monkeypatch.setattr(witness._Program, "near", counted)
+    path = tmp_path / "turning.hhv"
+    path.write_text((TURNING % " falsify = 20;").replace("A.p > -5 [m]", "A.p > -7.6 [m]"))
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN
+    assert "local search of up to 20 rounds" in result.message
+    assert 0 < len(programs) <= 4, programs
+
+
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     """The spec's composed flows (``flows``: state name -> expression) evaluated at
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
