@@ -117,7 +117,8 @@ class Row:
 
 
 def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], horizon: float,
-                 layout: dict, falsify: int = 0) -> dict | None:
+                 layout: dict, falsify: int = 0, nearest: list | None = None
+                 ) -> dict | None:
     """A simulated run that breaks a row of the property, or None.
 
     Every visit of ``guide`` (a HybridFlowpipe) whose sets pass the limit of a row
@@ -130,7 +131,9 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     come nearest to a limit follow, nearest first, up to WITNESS_TRIES in all, and each
     candidate ends with a local search of that many rounds on the model's own flows
     (:func:`_falsify`): the guide's sets are those of the small-angle model in the
-    mission, which may miss a violation that the nonlinear terms make.
+    mission, which may miss a violation that the nonlinear terms make. Each search
+    that finds nothing appends to ``nearest`` (when given) the best run it simulated
+    that keeps the invariants (:func:`_falsify`).
     """
     over = [i for i, (b, row) in enumerate(zip(bounds, rows)) if b >= row.limit]
     if not over and not falsify:
@@ -157,7 +160,7 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     for _excess, i, piece, last in (passing + near)[:WITNESS_TRIES]:
         aimed = replace(rows[i], siblings=tuple(r for k, r in enumerate(rows) if k != i))
         found = _witness_through(modes, starts, aimed, piece, last, horizon, layout,
-                                 programs, falsify=falsify)
+                                 programs, falsify=falsify, nearest=nearest)
         if found is not None:
             return found
     return None
@@ -180,14 +183,15 @@ def find_region_witness(meetings, modes: dict, starts: dict, row: Row, horizon: 
 
 
 def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
-                     aim: int | None = None, falsify: int = 0):
+                     aim: int | None = None, falsify: int = 0, nearest: list | None = None):
     """The witness along the path of visits that ends in ``piece``, or None. The run
     is simulated up to the end of the piece's set ``last``, the last one past the
     row's limit, a step beyond, and as long again as its jumps may come late (at most
     LATE_STEPS steps each, and no more than the spread of the visit's start). With
     ``aim``, the disturbance aims at the time of that set (not earlier).
     ``programs[0]`` counts down the linear programs still allowed; ``falsify`` rounds
-    of local search (:func:`_falsify`) follow when they find nothing."""
+    of local search (:func:`_falsify`) follow when they find nothing, and record their
+    best run in ``nearest``."""
     a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]
@@ -245,7 +249,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
         # a.x at the end of the set ``last`` (the linear parts' best T sees only them)
         at = min(span, dt * max(1, round(reach / dt)))
         status, run = _falsify(path, edges, entries, linears, a, x0, at, dt, span, row,
-                               falsify)
+                               falsify, nearest)
     if status != "found":
         return None
     (time_s, value, mode_name, visit, broken), segments, times = run
@@ -796,7 +800,7 @@ def _linearised(program: _Program, path, edges, x0: np.ndarray, xi: np.ndarray,
 
 
 def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: float,
-             row: Row, rounds: int):
+             row: Row, rounds: int, nearest: list | None = None):
     """A local search for a run that passes the row, on the model's own flows: up to
     ``rounds`` trust-region steps of successive linear programming (as in sequential
     convex programming for trajectory optimisation). Each step linearises the flows
@@ -807,7 +811,9 @@ def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: fl
     is the next current one, and the box grows; otherwise it halves. From the centre
     disturbance; it stops when the box is below FALSIFY_SMALLEST, or when the current
     run keeps the rows and the program expects no rise (FALSIFY_STILL). Returns _run's
-    (status, run)."""
+    (status, run); when it finds nothing, appends to ``nearest`` its best run that keeps
+    the rows, as {"constraint", "mode", "time_s", "value", "limit", "rounds"} (a.x at
+    the end of its last grid step, at time_s), if it simulated one."""
     base = _Program(linears, edges, entries, a, x0, T, dt, span)
     xi = np.zeros(base.objective.size)
     radius, current = FALSIFY_RADIUS, None
@@ -842,6 +848,10 @@ def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: fl
         rise = float(current[3].objective @ (current[0] - xi))
         if current[2] <= 0 and rise <= FALSIFY_STILL * max(1.0, abs(row.limit)):
             break
+    if nearest is not None and current is not None and current[2] <= 0:
+        nearest.append({"constraint": row.text, "mode": path[-1].name,
+                        "time_s": base.grid[-1][2] if base.grid else entries[-1],
+                        "value": current[1], "limit": row.limit, "rounds": _round})
     return "none", None
 
 

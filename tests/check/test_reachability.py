@@ -213,10 +213,11 @@ def test_the_local_search_finds_what_the_linear_parts_miss(tmp_path, rounds):
 
 def test_the_local_search_stops_where_its_program_sees_nothing_better(tmp_path,
                                                                       monkeypatch):
-    """The lowest p(5) is -7.53 m (psi = -0.2 t, sin increasing on [-1, 0]), so no run
-    passes -7.6; the search reaches d = -0.2 in its first rounds, and from there its
-    program expects nothing better in any box. It used to halve its box down to 1e-3
-    anyway: 12 programs where 3 see the optimum."""
+    """The lowest p(5) is -(sin(1)/0.04 - 5 cos(1)/0.2) = -7.529 m (psi = -0.2 t, sin
+    increasing on [-1, 0]), so no run passes -7.6; the search reaches d = -0.2 in its
+    first rounds, and from there its program expects nothing better in any box. It used
+    to halve its box down to 1e-3 anyway: 12 programs where 3 see the optimum. The
+    report gives that run, 0.071 m from the limit."""
     from hhv.check import witness
     programs = []
     near = witness._Program.near
@@ -232,6 +233,10 @@ def test_the_local_search_stops_where_its_program_sees_nothing_better(tmp_path,
     assert result.verdict is Verdict.UNKNOWN
     assert "local search of up to 20 rounds" in result.message
     assert 0 < len(programs) <= 4, programs
+    lowest = np.sin(1) / 0.04 - 5 * np.cos(1) / 0.2
+    (run,) = result.certificate["local_search"]["nearest_runs"]
+    assert run["value"] == pytest.approx(lowest, abs=1e-4) and run["time_s"] == 5
+    assert f"comes within {7.6 - run['value']:.4g} of the limit" in result.message
 
 
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
