@@ -376,16 +376,32 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
 
 def _passes(sol, row: Row) -> float | None:
     """The first instant where a simulated piece passes the row's limit (by WITNESS_TOL,
-    relative), on its dense output; None if it does not."""
+    relative), on its dense output; None if it does not. On the dense grid of
+    :func:`_dense`, and at the peaks between its samples before the first sample past
+    the limit (:func:`_candidates`): a row may pass its limit and come back within a
+    solver step, before the run's first sample past it."""
     level = row.limit + WITNESS_TOL * max(1.0, abs(row.limit))
-    over = np.flatnonzero(row.a @ sol.y >= level)
+
+    def excess(t: float) -> float:
+        return float(row.a @ sol.sol(t)) - level
+
+    grid = _dense(sol, float(sol.t[0]), float(sol.t[-1]))
+    values = row.a @ sol.sol(grid) - level
+    over = np.flatnonzero(values >= 0)
+    first = int(over[0]) if over.size else grid.size
+    if first == 0:
+        return float(grid[0])
+    for i in _candidates(values[:first]):     # every sample here is below the level
+        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+        if hi <= lo:
+            continue
+        top = minimize_scalar(lambda t: -excess(t), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12 * max(1.0, abs(hi))})
+        if -top.fun >= 0:
+            return brentq(excess, lo, float(top.x), xtol=1e-9)
     if not over.size:
         return None
-    t_hit = float(sol.t[over[0]])
-    if over[0] > 0:
-        t_hit = brentq(lambda t: float(row.a @ sol.sol(t)) - level, float(sol.t[over[0] - 1]),
-                       t_hit, xtol=1e-9)
-    return t_hit
+    return brentq(excess, float(grid[first - 1]), float(grid[first]), xtol=1e-9)
 
 
 def _dense(sol, t0: float, t1: float) -> np.ndarray:

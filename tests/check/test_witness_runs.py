@@ -1,10 +1,10 @@
 """A witness is a run of the model: it starts in Init, keeps every disturbance in its
 bound, every invariant between the solver's steps and every guard it jumps by, exactly
-(not up to 1e-9 of a large bound), and its record replays it. Each case is a false
-verdict, or a record that does not replay, that an audit of 2026-12-22 found (an
-independent replayer with exact exponentials on a 1e-4 s grid; the last case, a replayer
-of the mission's witnesses), reduced to a few lines; each fails on the code before its
-fix."""
+(not up to 1e-9 of a large bound), its record replays it, and it fails where the run
+first passes the limit. Each case is a false verdict, a record that does not replay or
+a violation missed, that an audit of 2026-12-22 found (an independent replayer with
+exact exponentials on a 1e-4 s grid; the last two, a replayer of the mission's
+witnesses), reduced to a few lines; each fails on the code before its fix."""
 
 import math
 
@@ -293,3 +293,25 @@ property p on S: always A.y <= 0.5 with { horizon = 4; step = 0.1; };
     run = [v["from_s"] for v in witness["run"]]
     assert run == pytest.approx([0.0, enter_m, enter_c], abs=1e-6)
     assert witness["time_s"] == pytest.approx(reach(enter_c, 0.0, 0.5), abs=1e-5)
+
+
+@pytest.mark.parametrize("limit", [0.9999, 0.99999])
+def test_a_witness_passes_its_limit_where_it_first_does_within_a_solver_step(tmp_path,
+                                                                             limit):
+    """x = sin t passes 0.9999 for 28 ms around pi/2 (0.99999: 9 ms), within one step
+    of the solver: the crossing was looked for at the solver's steps only, none of them
+    past the limit, and no witness was found (unknown, where the sets and this run
+    show the violation). The first instant past the limit (by WITNESS_TOL) is
+    asin(limit + 1e-6)."""
+    found = verdicts(tmp_path, """\
+automaton A {
+  state x; state y;
+  mode m { flow { der(x) = y; der(y) = -x; } }
+  initial m { x in point(0); y in point(1); }
+}
+""" + TAIL + f"""\
+property p on S: always A.x < {limit} with {{ horizon = 10; }};
+""")
+    result = found["p"]
+    assert result.verdict is Verdict.VIOLATED, result.message
+    assert result.witness["time_s"] == pytest.approx(np.arcsin(limit + 1e-6), abs=1e-7)
