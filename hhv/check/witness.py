@@ -329,8 +329,10 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                               for t in samples[j] if s0 + 1e-12 < t + delay <= s1 + 1e-12)
             t_hit, broken = None, row
             if row.side is None:          # the first instant past a limit, of any row aimed at
+                grid = _dense(sol, float(sol.t[0]), float(sol.t[-1]))
+                Y = sol.sol(grid)             # once for all the rows
                 for r in aimed:
-                    t_r = _passes(sol, r) if r.applies(mode.name) else None
+                    t_r = _passes(sol, r, grid, Y) if r.applies(mode.name) else None
                     if t_r is not None and (t_hit is None or t_r < t_hit):
                         t_hit, broken = t_r, r
             elif row.applies(mode.name):  # inside a region: its rows at once, on a fine grid
@@ -374,31 +376,27 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
     return ("blocked" if blocked else "none"), None
 
 
-def _passes(sol, row: Row) -> float | None:
+def _passes(sol, row: Row, grid: np.ndarray, Y: np.ndarray) -> float | None:
     """The first instant where a simulated piece passes the row's limit (by WITNESS_TOL,
     relative), on its dense output; None if it does not. On the dense grid of
-    :func:`_dense`, and at the peaks between its samples before the first sample past
-    the limit (:func:`_candidates`): a row may pass its limit and come back within a
-    solver step, before the run's first sample past it."""
+    :func:`_dense` (``grid``, the states there ``Y``), and at the peaks between its
+    samples before the first sample past the limit (:func:`_candidates`,
+    :func:`_peak`): a row may pass its limit and come back within a solver step,
+    before the run's first sample past it."""
     level = row.limit + WITNESS_TOL * max(1.0, abs(row.limit))
 
     def excess(t: float) -> float:
         return float(row.a @ sol.sol(t)) - level
 
-    grid = _dense(sol, float(sol.t[0]), float(sol.t[-1]))
-    values = row.a @ sol.sol(grid) - level
+    values = row.a @ Y - level
     over = np.flatnonzero(values >= 0)
     first = int(over[0]) if over.size else grid.size
     if first == 0:
         return float(grid[0])
     for i in _candidates(values[:first]):     # every sample here is below the level
-        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-        if hi <= lo:
-            continue
-        top = minimize_scalar(lambda t: -excess(t), bounds=(lo, hi), method="bounded",
-                              options={"xatol": 1e-12 * max(1.0, abs(hi))})
-        if -top.fun >= 0:
-            return brentq(excess, lo, float(top.x), xtol=1e-9)
+        top, at = _peak(excess, grid, i)
+        if top >= 0:
+            return brentq(excess, float(grid[max(i - 1, 0)]), at, xtol=1e-9)
     if not over.size:
         return None
     return brentq(excess, float(grid[first - 1]), float(grid[first]), xtol=1e-9)
@@ -427,15 +425,18 @@ def _candidates(values: np.ndarray) -> np.ndarray:
     return np.flatnonzero(left & right & (values + 2.0 * d2 > 0))
 
 
-def _peak(f, grid: np.ndarray, i: int) -> float:
+def _peak(f, grid: np.ndarray, i: int) -> tuple[float, float]:
     """The largest value of the scalar function f(t) near the sample i of ``grid``,
-    between its neighbours (bounded scalar minimisation of -f)."""
+    between its neighbours (bounded scalar minimisation of -f), and where: (f, t)."""
     lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
     if hi <= lo:
-        return f(lo)
+        return f(lo), float(lo)
     found = minimize_scalar(lambda t: -f(t), bounds=(lo, hi), method="bounded",
                             options={"xatol": 1e-12 * max(1.0, abs(hi))})
-    return max(-float(found.fun), f(grid[i]))
+    at_sample = f(grid[i])
+    if at_sample >= -float(found.fun):
+        return at_sample, float(grid[i])
+    return -float(found.fun), float(found.x)
 
 
 def _breaks(sol, t0: float, t1: float, H: np.ndarray, slack: np.ndarray,
@@ -455,7 +456,7 @@ def _breaks(sol, t0: float, t1: float, H: np.ndarray, slack: np.ndarray,
             return float(h @ sol.sol(t)) - bound
         values = h @ Y - bound
         for i in _candidates(values):
-            top = _peak(excess, grid, i)
+            top, _t = _peak(excess, grid, i)
             if top >= 0 if open_ else top > 0:
                 return True
     return False
@@ -964,7 +965,7 @@ def _meets_goal(regions, sol, t0: float) -> bool:
         def closeness(t, H=H, bound=bound):       # minus the excess: >= 0 in the region
             return -float(np.max(H @ sol.sol(t) - bound))
         values = -np.max(H @ Y - bound[:, None], axis=0)
-        if np.any(values >= 0) or any(_peak(closeness, grid, i) >= 0
+        if np.any(values >= 0) or any(_peak(closeness, grid, i)[0] >= 0
                                       for i in _candidates(values)):
             return True
     return False
