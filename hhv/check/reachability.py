@@ -40,7 +40,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from hhv.check.verdict import Result, Verdict
-from hhv.check.witness import ROUNDING, PathMode, Row, avoiding_run, bang, \
+from hhv.check.witness import ROUNDING, LocalSearch, PathMode, Row, avoiding_run, bang, \
     find_region_witness, find_witness, row_key, same_row, simulate_path
 from hhv.compose.product import (
     NO_RUN,
@@ -831,10 +831,11 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"{entry['margin']:.4g} ({text}){_place(entry)}", entry["margin"],
                        _certificate(flowpipe, step, rounds, report))
     waived = tuple((row_key(r.a, r.limit), r.modes) for r in rows)
-    nearest = []         # the local search's best runs, when it finds no witness
+    search = LocalSearch()
+    varies = any(dim for dim, _bound in linear.disturbances.values())
     witness = find_witness(guide, bounds, by_name, starts,
                            [replace(r, waived=waived) for r in rows], prop.horizon,
-                           _layout(linear), prop.falsify, nearest)
+                           _layout(linear), prop.falsify, search)
     if witness is not None and not _admissible(
             linear, by_name[witness["run"][0]["mode"]].parts, witness):
         witness = None
@@ -852,8 +853,8 @@ def check_always(model: Model, prop: Property) -> Result:
                                          "multiply states, as in Omega(Theta) v, the "
                                          "small-angle model), an approximation of the "
                                          "flows: evidence of nothing about the model"}}
-    if nearest:
-        small_angle["local_search"] = _nearest_runs(nearest)
+    if search.nearest:
+        small_angle["local_search"] = _nearest_runs(search.nearest)
     if skipped is not None:
         text, excess, entry = skipped
         return _result(model, prop, Verdict.UNKNOWN, start,
@@ -862,7 +863,7 @@ def check_always(model: Model, prop: Property) -> Result:
                        "argument of a sine or cosine ranges over its value at zero states "
                        "there, so the enclosure's sets would contain every run of round "
                        f"0's model; its rounds were not run. "
-                       f"{_no_witness(prop, nearest, True)}. "
+                       f"{_no_witness(prop, search, varies, True)}. "
                        "The sets over-approximate; smaller "
                        "disturbance bounds or initial sets shrink them. The certificate "
                        "gives round 0's bound of each constraint, with its mode and time",
@@ -872,33 +873,42 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"the enclosure of the nonlinear terms did not close in {rounds} "
                        f"assume-guarantee rounds: {why}. The remainder depends on "
                        "these ranges: smaller ones (smaller disturbance bounds or initial "
-                       f"sets) shrink it; {_no_witness(prop, nearest)}. "
+                       f"sets) shrink it; {_no_witness(prop, search, varies)}. "
                        "The certificate gives the bound of each constraint over the sets "
                        "with every sine and cosine at zero (round 0); `linearised` checks "
                        "the small-angle model instead, as a named approximation",
                        certificate=small_angle)
     certificate = _certificate(flowpipe, step, rounds, report)
-    if nearest:
-        certificate["local_search"] = _nearest_runs(nearest)
+    if search.nearest:
+        certificate["local_search"] = _nearest_runs(search.nearest)
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
     text, entry = worst    # not None: a row that no set reaches cannot fail
     return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
                    f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
-                   f"step may help; {_no_witness(prop, nearest)}", None,
+                   f"step may help; {_no_witness(prop, search, varies)}", None,
                    certificate)
 
 
-def _no_witness(prop: Property, nearest: list, first: bool = False) -> str:
+def _no_witness(prop: Property, search: LocalSearch, varies: bool,
+                first: bool = False) -> str:
     """The unknown verdict's words on the witness search, with what to try, and the
-    local search's nearest run (``nearest``: find_witness's record) if it has one."""
-    text = ("no simulated witness of a violation was found" + (
-        " (`falsify = N` would end the search with N rounds on the model's own flows)"
-        if not prop.falsify else f", nor by a local search of up to {prop.falsify} rounds on "
-        "the model's own flows"))
-    if nearest:
-        run = max(nearest, key=lambda r: r["value"] - r["limit"])
+    local search's nearest run (``search``: find_witness's record) if it has one.
+    ``varies``: the model has a disturbance, which the local search needs."""
+    text = "no simulated witness of a violation was found"
+    if not varies:
+        text += " (the model has no disturbance, so no local search can vary one)"
+    elif not prop.falsify:
+        text += " (`falsify = N` would end the search with N rounds on the model's own flows)"
+    elif search.searches:
+        text += (f", nor by {search.searches} local search{'es' if search.searches > 1 else ''}"
+                 f" of up to {prop.falsify} rounds on the model's own flows")
+    else:
+        text += (" (no local search could run: it starts from an initial set, and "
+                 "no candidate visit is reached from one)")
+    if search.nearest:
+        run = max(search.nearest, key=lambda r: r["value"] - r["limit"])
         text += (f"; its nearest run that keeps the invariants comes within "
                  f"{run['limit'] - run['value']:.4g} of the limit of {run['constraint']}, "
                  f"at t = {run['time_s']:.4g} s in {run['mode']}")

@@ -28,7 +28,7 @@ small-angle model; for it, the search below is exact up to its time grid):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -117,7 +117,7 @@ class Row:
 
 
 def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], horizon: float,
-                 layout: dict, falsify: int = 0, nearest: list | None = None
+                 layout: dict, falsify: int = 0, search: LocalSearch | None = None
                  ) -> dict | None:
     """A simulated run that breaks a row of the property, or None.
 
@@ -131,9 +131,9 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     come nearest to a limit follow, nearest first, up to WITNESS_TRIES in all, and each
     candidate ends with a local search of that many rounds on the model's own flows
     (:func:`_falsify`): the guide's sets are those of the small-angle model in the
-    mission, which may miss a violation that the nonlinear terms make. Each search
-    that finds nothing appends to ``nearest`` (when given) the best run it simulated
-    that keeps the invariants (:func:`_falsify`).
+    mission, which may miss a violation that the nonlinear terms make. ``search``
+    (when given) counts the searches that find nothing and keeps the best run each
+    simulated that keeps the invariants.
     """
     over = [i for i, (b, row) in enumerate(zip(bounds, rows)) if b >= row.limit]
     if not over and not falsify:
@@ -160,7 +160,7 @@ def find_witness(guide, bounds, modes: dict, starts: dict, rows: list[Row], hori
     for _excess, i, piece, last in (passing + near)[:WITNESS_TRIES]:
         aimed = replace(rows[i], siblings=tuple(r for k, r in enumerate(rows) if k != i))
         found = _witness_through(modes, starts, aimed, piece, last, horizon, layout,
-                                 programs, falsify=falsify, nearest=nearest)
+                                 programs, falsify=falsify, search=search)
         if found is not None:
             return found
     return None
@@ -183,15 +183,16 @@ def find_region_witness(meetings, modes: dict, starts: dict, row: Row, horizon: 
 
 
 def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
-                     aim: int | None = None, falsify: int = 0, nearest: list | None = None):
+                     aim: int | None = None, falsify: int = 0,
+                     search: LocalSearch | None = None):
     """The witness along the path of visits that ends in ``piece``, or None. The run
     is simulated up to the end of the piece's set ``last``, the last one past the
     row's limit, a step beyond, and as long again as its jumps may come late (at most
     LATE_STEPS steps each, and no more than the spread of the visit's start). With
     ``aim``, the disturbance aims at the time of that set (not earlier).
     ``programs[0]`` counts down the linear programs still allowed; ``falsify`` rounds
-    of local search (:func:`_falsify`) follow when they find nothing, and record their
-    best run in ``nearest``."""
+    of local search (:func:`_falsify`) follow when they find nothing, recorded in
+    ``search``."""
     a, limit = row.a, row.limit
     chain = _chain(piece)
     entries = [0.0]
@@ -249,7 +250,7 @@ def _witness_through(modes, starts, row, piece, last, horizon, layout, programs,
         # a.x at the end of the set ``last`` (the linear parts' best T sees only them)
         at = min(span, dt * max(1, round(reach / dt)))
         status, run = _falsify(path, edges, entries, linears, a, x0, at, dt, span, row,
-                               falsify, nearest)
+                               falsify, search)
     if status != "found":
         return None
     (time_s, value, mode_name, visit, broken), segments, times = run
@@ -816,8 +817,18 @@ def _linearised(program: _Program, path, edges, x0: np.ndarray, xi: np.ndarray,
     return along
 
 
+@dataclass
+class LocalSearch:
+    """What the local searches of :func:`_falsify` that found nothing did: how many ran
+    (``searches``) and, per search that simulated one, its best run that keeps the
+    invariants (``nearest``)."""
+
+    searches: int = 0
+    nearest: list = field(default_factory=list)
+
+
 def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: float,
-             row: Row, rounds: int, nearest: list | None = None):
+             row: Row, rounds: int, search: LocalSearch | None = None):
     """A local search for a run that passes the row, on the model's own flows: up to
     ``rounds`` trust-region steps of successive linear programming (as in sequential
     convex programming for trajectory optimisation). Each step linearises the flows
@@ -828,9 +839,12 @@ def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: fl
     is the next current one, and the box grows; otherwise it halves. From the centre
     disturbance; it stops when the box is below FALSIFY_SMALLEST, or when the current
     run keeps the rows and the program expects no rise (FALSIFY_STILL). Returns _run's
-    (status, run); when it finds nothing, appends to ``nearest`` its best run that keeps
-    the rows, as {"constraint", "mode", "time_s", "value", "limit", "rounds"} (a.x at
+    (status, run). It counts itself in ``search``, and when it finds nothing appends to
+    its ``nearest`` its best run that keeps the rows, as {"constraint", "mode",
+    "time_s", "value", "limit", "rounds"} (a.x at
     the end of its last grid step, at time_s), if it simulated one."""
+    if search is not None:
+        search.searches += 1
     base = _Program(linears, edges, entries, a, x0, T, dt, span)
     xi = np.zeros(base.objective.size)
     radius, current = FALSIFY_RADIUS, None
@@ -865,8 +879,8 @@ def _falsify(path, edges, entries, linears, a, x0, T: float, dt: float, span: fl
         rise = float(current[3].objective @ (current[0] - xi))
         if current[2] <= 0 and rise <= FALSIFY_STILL * max(1.0, abs(row.limit)):
             break
-    if nearest is not None and current is not None and current[2] <= 0:
-        nearest.append({"constraint": row.text, "mode": path[-1].name,
+    if search is not None and current is not None and current[2] <= 0:
+        search.nearest.append({"constraint": row.text, "mode": path[-1].name,
                         "time_s": base.grid[-1][2] if base.grid else entries[-1],
                         "value": current[1], "limit": row.limit, "rounds": _round})
     return "none", None

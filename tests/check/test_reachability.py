@@ -231,12 +231,42 @@ def test_the_local_search_stops_where_its_program_sees_nothing_better(tmp_path,
     path.write_text((TURNING % " falsify = 20;").replace("A.p > -5 [m]", "A.p > -7.6 [m]"))
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN
-    assert "local search of up to 20 rounds" in result.message
+    assert "nor by 1 local search of up to 20 rounds" in result.message
     assert 0 < len(programs) <= 4, programs
     lowest = np.sin(1) / 0.04 - 5 * np.cos(1) / 0.2
     (run,) = result.certificate["local_search"]["nearest_runs"]
     assert run["value"] == pytest.approx(lowest, abs=1e-4) and run["time_s"] == 5
     assert f"comes within {7.6 - run['value']:.4g} of the limit" in result.message
+
+
+ROTATION = """\
+automaton A {
+  state x [m];
+  state y [m];
+  mode m { flow { der(x) = y * 1 [1/s]; der(y) = -x * 1 [1/s]; } }
+  initial m { x in box(0.9, 1.1); y in box(-0.1, 0.1); }
+}
+automaton B {
+  mode n { }
+  initial n { }
+}
+system S = A || B;
+property stays on S: always A.x + A.y < 1.21 [m] with { horizon = 3 [s]; step = 0.5 [s];%s };
+"""
+
+
+@pytest.mark.parametrize("option", ["", " falsify = 3;"])
+def test_no_local_search_is_offered_without_a_disturbance(tmp_path, option):
+    """A rotation from a box: x + y peaks at 1.2 m at t = 0 (x + y = a cos t + b sin t with
+    b = y0 - x0 < 0), under the limit 1.21, but the sets over the first 0.5 s step pass it,
+    so the verdict is unknown. With no disturbance the local search has nothing to vary:
+    the message says so rather than suggesting `falsify` or claiming a search ran."""
+    path = tmp_path / "rotation.hhv"
+    path.write_text(ROTATION % option)
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN
+    assert "the model has no disturbance, so no local search can vary one" in result.message
+    assert "falsify = N" not in result.message and "nor by" not in result.message
 
 
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
