@@ -66,6 +66,13 @@ LIVENESS = "simulated run (bounded liveness)"
 LIVENESS_PROOF = "hybrid reachability (zonotopes, bounded liveness)"
 
 
+def _component(name: str, state, component: str) -> str:
+    """A stacked component as the language writes it: A.y, A.x_out.psi or A.v[0]."""
+    if state.components == (state.name,):
+        return name
+    return f"{name}[{component}]" if component.isdigit() else f"{name}.{component}"
+
+
 class _Unsupported(Exception):
     """The system is outside what this analysis handles; the message says why."""
 
@@ -106,6 +113,9 @@ class _Linearised:
         if free:
             raise _Unsupported(f"signal input {free[0]} is open; the flow needs its values")
         self.states = states
+        self.components = [_component(f"{a.name}.{s.name}", s, c)
+                           for a in self.system.components for s in a.states
+                           for c in s.components]
         self.disturbances = disturbances
         self.offsets, total = {}, 0
         for name, dim in states.items():
@@ -166,7 +176,7 @@ class _Linearised:
         if not polynomials:
             return A, U, None
         try:
-            return A, U, FlowEnclosure(polynomials, self.states)
+            return A, U, FlowEnclosure(polynomials, self.states, self.components)
         except NotEnclosable as reason:
             raise _Unsupported(f"the flow in ({', '.join(mode)}): {reason}") from None
 

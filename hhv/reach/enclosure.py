@@ -85,11 +85,15 @@ class FlowEnclosure:
     """The flows of one mode: affine rows as they are, polynomial rows enclosed.
 
     ``polynomials`` maps a state (its offset in the stacked vector) to its
-    flow polynomial; ``layout`` is the stacked states (name -> dimension).
+    flow polynomial; ``layout`` is the stacked states (name -> dimension), and
+    ``components`` names each stacked component for messages (``name[i]`` if not given).
     """
 
-    def __init__(self, polynomials: dict[int, AtomPolynomial], layout: dict[str, int]):
+    def __init__(self, polynomials: dict[int, AtomPolynomial], layout: dict[str, int],
+                 components: list[str] | None = None):
         self.layout = layout
+        self.components = components or [f"{name}[{i}]" for name, dim in layout.items()
+                                          for i in range(dim)]
         self.polynomials = polynomials
         self.arguments: dict[Atom, tuple[Form, float]] = {}
         self.rows: list[tuple[int, tuple, AffineForm]] = []   # (offset, monomial, l_m)
@@ -187,9 +191,10 @@ class FlowEnclosure:
             return high - low
 
         atom = max(self.arguments, key=width)
-        names = [f"{name}[{i}]" for name, dim in self.layout.items() for i in range(dim)]
         form, s = self.arguments[atom]
-        text = " + ".join(f"{s * form.a[i]:.3g} {names[i]}" for i in np.flatnonzero(form.a))
+        terms = [(s * form.a[i], self.components[i]) for i in np.flatnonzero(form.a)]
+        text = " + ".join(name if k == 1 else f"-{name}" if k == -1 else f"{k:.3g} {name}"
+                          for k, name in terms)
         return text, self._argument_range(atom, ranges)
 
     def contains_zero(self, ranges) -> bool:

@@ -131,7 +131,7 @@ def test_mission_is_unknown_with_the_reason(specs_dir):
     found = {r.property: r for r in check_file(specs_dir / "mission.hhv")}
     result = found["flapping"]
     assert result.verdict is Verdict.UNKNOWN
-    assert "did not close" in result.message and "x_out[3]" in result.message
+    assert "did not close" in result.message and "Regulation.x_out.psi in" in result.message
     assert "(in (PathZ_s, PathZ_p, pc), past 10 times the assumed)" in result.message
     assert "`linearised` checks the small-angle model instead" in result.message
     rows = result.certificate["small_angle_model"]["constraints"]   # labelled as such
@@ -162,7 +162,7 @@ def test_an_enclosure_that_does_not_close_is_unknown(tmp_path):
     path.write_text(GROWING)
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN
-    assert "did not close" in result.message and "A.y[0]" in result.message
+    assert "did not close" in result.message and "is A.y in" in result.message
 
 
 TURNING = """\
