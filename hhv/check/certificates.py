@@ -326,6 +326,9 @@ def check_switching(model: Model, prop: Property) -> Result:
         method += " (linearised at the equilibrium)"
     matrices = [loop.A for loop in loops]
     counterexample = lmi.switching_counterexample(matrices)
+    undecided = None     # a mode whose eigenvalue rounding may have put at Re >= 0
+    if counterexample is not None and counterexample["kind"] == "undecided":
+        undecided, counterexample = counterexample, None
     if counterexample is not None:
         method = method.replace("LMI (common quadratic Lyapunov function)",
                                 "switching counterexample (eigenvalues)")
@@ -350,6 +353,15 @@ def check_switching(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.PROVED, start, method, "stable under arbitrary "
                        "switching: a common quadratic Lyapunov function, checked in numpy",
                        None, None, details)
+    if undecided is not None:
+        mode = query.modes[undecided["mode_index"]]
+        return _result(model, prop, Verdict.UNKNOWN, start, method, "no common quadratic "
+                       f"Lyapunov function was found, and mode {mode} has a computed "
+                       f"eigenvalue with Re = {undecided['max_re_eig']:.3g}, which rounding "
+                       f"may have moved by {undecided['rounding_radius']:.3g} (nearly "
+                       "dependent eigenvectors, Bauer-Fike): not a diverging signal either; "
+                       "a model further from marginal stability can be decided", None, None,
+                       {**details, "eigenvalue": undecided})
     dwell = lmi.dwell_time(matrices)
     details["dwell_time"] = dwell.values
     hint = (f"; switching is stable with a dwell time above {dwell.values['dwell_time_s']:.4g} s "

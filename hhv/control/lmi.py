@@ -27,6 +27,7 @@ failed check, gives no certificate: the caller reports ``unknown``.
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -350,15 +351,64 @@ def dwell_time(matrices: list[np.ndarray]) -> Certificate:
                        {"dwell_time_s": float(tau), "mu": mu, "decay": rate})
 
 
+EIG_ROUNDING = 10.0
+"""The backward error allowed for the computed eigenvalues and the matrix's own
+rounding, in units of n u ||A||_2 (LAPACK's eig is backward stable: Anderson et al.,
+LAPACK Users' Guide, 4.8)."""
+
+
+def _unstable(A: np.ndarray) -> tuple[float, float]:
+    """(the largest real part of a computed eigenvalue of A, how far rounding may have
+    moved it). The computed eigenvalues are exact for some A + E with ||E|| <= eps =
+    EIG_ROUNDING n u ||A||; by Bauer and Fike (1960) each eigenvalue of A lies within
+    r = cond(V) eps of one of them (V the computed eigenvectors), and a connected union
+    of k such discs holds k of A's eigenvalues. The radius returned is the extent of the
+    union that holds the largest real part, so that top - radius > 0 means A has an
+    eigenvalue in the open right half-plane. A defective A has cond(V) near 1/u, and
+    then nothing is decided."""
+    n = A.shape[0]
+    values, V = np.linalg.eig(A)
+    eps = EIG_ROUNDING * n * np.finfo(float).eps / 2 * np.linalg.norm(A, 2)
+    r = float(np.linalg.cond(V)) * eps if np.all(np.isfinite(V)) else math.inf
+    if not math.isfinite(r):
+        return float(values.real.max()), math.inf
+    # the discs' connected union around the eigenvalue of largest real part
+    members = {int(np.argmax(values.real))}
+    grown = True
+    while grown:
+        grown = False
+        for j in range(n):
+            if j not in members and min(abs(values[j] - values[i]) for i in members) <= 2 * r:
+                members.add(j)
+                grown = True
+    top = float(values.real.max())
+    lowest = min(float(values[j].real) for j in members)
+    return top, float(top - lowest + r)
+
+
 def switching_counterexample(matrices: list[np.ndarray], periods=None) -> dict | None:
     """A periodic switching signal that diverges: each mode for its time in turn, with
     spectral radius of exp(A_k t_k) ... exp(A_1 t_1) above 1 (+ margin). None if the
-    grid search finds none; a mode that is not asymptotically stable is its own
-    counterexample (stay in it)."""
+    grid search finds none; a mode with an eigenvalue in the open right half-plane
+    beyond rounding (:func:`_unstable`) is its own counterexample (stay in it). A mode
+    with a computed eigenvalue at Re >= 0 that rounding may have put there gives
+    {"kind": "undecided", ...}: neither a counterexample nor a mode to prove stable."""
+    undecided = None
     for index, A in enumerate(matrices):
-        if float(np.max(np.linalg.eigvals(A).real)) >= 0:
-            return {"kind": "stay in one mode", "mode_index": index,
-                    "max_re_eig": float(np.max(np.linalg.eigvals(A).real))}
+        if np.any(~A.any(axis=0)) or np.any(~A.any(axis=1)):
+            # a zero column (a state that moves nothing: A e_j = 0) or row (one that
+            # nothing moves): the eigenvalue 0 exactly, with no rounding
+            return {"kind": "stay in one mode", "mode_index": index, "max_re_eig": 0.0,
+                    "rounding_radius": 0.0}
+        top, radius = _unstable(A)
+        if top - radius > 0:
+            return {"kind": "stay in one mode", "mode_index": index, "max_re_eig": top,
+                    "rounding_radius": radius}
+        if top >= 0 and undecided is None:
+            undecided = {"kind": "undecided", "mode_index": index, "max_re_eig": top,
+                         "rounding_radius": radius}
+    if undecided is not None:
+        return undecided
     if len(matrices) < 2:
         return None
     grid = periods if periods is not None else np.geomspace(1e-3, 10.0, 40)

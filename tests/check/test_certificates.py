@@ -337,3 +337,39 @@ property z on S: hinf P.m from d to P.x.x2 below 0.5;
 """)
     (result,) = check_file(path)
     assert result.verdict is Verdict.PROVED, result.message
+
+
+def test_a_mode_that_rounding_puts_on_the_axis_is_not_a_counterexample(tmp_path):
+    """A Jordan block of size 3 at -4.6e-6 in other coordinates (an audit of 2026-12-22):
+    every eigenvalue has Re < 0 (Routh-Hurwitz in exact rationals on these decimals: at
+    most -1.03e-6), but numpy's eigenvalues of the defective matrix move by about
+    (u ||A||)^(1/3), one to Re = +2.0e-6, and `stay in m1` was reported as a diverging
+    signal. The eigenvectors are nearly dependent, so the Bauer-Fike discs reach across
+    the axis and the verdict is unknown. A zero column (a state that moves nothing) is
+    the eigenvalue 0 exactly, and still a counterexample."""
+    A = ("[-1.148720454241523, 1.524364617853931, 1.3932805690521266; "
+         "-0.34688537557813187, -1.4777052872206804, -1.0633982944547231; "
+         "-0.9148129066028972, 3.194696726395046, 2.626412035958438]")
+    text = f"""
+    automaton P {{
+      state x[3];
+      mode m1 {{ flow {{ der(x) = {A} * x; }} }}
+      mode m2 {{ flow {{ der(x) = {A} * x; }} }}
+      mode z {{ flow {{ der(x) = [-1, 0, 0; 0, -1, 0; 1, 0, 0] * x; }} }}
+      initial m1 {{ x in point([1; 0; 0]); }}
+    }}
+    automaton Q {{
+      mode n {{ }}
+      initial n {{ }}
+    }}
+    system S = P || Q;
+    property near on S: stable_switching P {{m1, m2}};
+    property integrator on S: stable_switching P {{m1, z}};
+    """
+    found = results(tmp_path, text)
+    assert max(np.linalg.eigvals(np.array(eval(A.replace(";", "],[").join("[]"))))
+               .real) > 0                      # what misled the check
+    assert found["near"].verdict is Verdict.UNKNOWN
+    assert "rounding may have moved" in found["near"].message
+    assert found["integrator"].verdict is Verdict.VIOLATED
+    assert found["integrator"].witness["mode"] == "z"
