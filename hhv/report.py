@@ -120,8 +120,10 @@ def report_text(report: Report) -> str:
         lines.append(f"{r.verdict.value:9s} {r.file}  {system}.{name}  [{r.method}]  "
                      f"{r.message}")
     counts = report.summary()
+    approximate = (f" ({counts['approximate']} of the proved and violated about a named "
+                   "approximation, `linearised`, not the model)" if counts["approximate"] else "")
     lines.append(f"{len(report.files)} files: {counts['proved']} proved, {counts['violated']} "
-                 f"violated, {counts['unknown']} unknown, {counts['error']} error")
+                 f"violated, {counts['unknown']} unknown, {counts['error']} error{approximate}")
     return "\n".join(lines) + "\n"
 
 

@@ -25,7 +25,7 @@ def test_check_bundled_specs_verdicts_name_their_method(specs_dir):
     assert out.returncode == 3, out.stderr  # unknowns remain: state properties
     report = json.loads(out.stdout)
     assert report["hhv_version"] == hhv.__version__
-    assert set(report["summary"]) == {"proved", "violated", "unknown", "error"}
+    assert set(report["summary"]) == {"proved", "violated", "unknown", "error", "approximate"}
     assert report["summary"]["error"] == 0 and report["summary"]["violated"] == 0
     keys = {"file", "system", "property", "verdict", "method", "time_s", "margin", "message",
             "witness"}

@@ -812,7 +812,8 @@ def check_always(model: Model, prop: Property) -> Result:
     else:
         guide = flowpipe if flowpipe is not None else analysis.probe
         bounds, where = _bounds(guide, rows, prop.horizon)
-    report, worst = [], None
+    rounding = _rounding(guide, linear.n, step, prop.horizon)
+    report, worst, blurred = [], None, None
     for row, bound, at in zip(rows, bounds, where):
         if at is None:          # no reachable set in the row's modes
             report.append({"constraint": row.text, "bound": None, "limit": row.limit,
@@ -820,15 +821,16 @@ def check_always(model: Model, prop: Property) -> Result:
             continue
         margin = row.limit - float(bound)
         piece, k = at
+        allowance = max(1e-9 * max(1.0, abs(row.limit)), rounding * np.abs(row.a).sum())
         entry = {"constraint": row.text, "bound": float(bound), "limit": row.limit,
                  "margin": margin, "mode": piece.mode, "time_s": list(piece.window(k)),
-                 "time_in_mode_s": list(piece.span(k))}
+                 "time_in_mode_s": list(piece.span(k)), "rounding_allowance": allowance}
         report.append(entry)
         if worst is None or margin < worst[1]["margin"]:
             worst = (row.text, entry)
-    within = all(e["margin"] > 1e-9 * max(1.0, abs(e["limit"])) for e in report
-                 if e["margin"] is not None)
-    if flowpipe is not None and flowpipe.complete and within:
+        if margin <= allowance and (blurred is None or margin < blurred[1]["margin"]):
+            blurred = (row.text, entry)
+    if flowpipe is not None and flowpipe.complete and blurred is None:
         how = (f" (nonlinear terms enclosed, {rounds} assume-guarantee rounds)"
                if rounds else "")
         if worst is None:
@@ -894,11 +896,39 @@ def check_always(model: Model, prop: Property) -> Result:
     if not flowpipe.complete:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
-    text, entry = worst    # not None: a row that no set reaches cannot fail
+    text, entry = blurred    # not None: a row that no set reaches cannot fail
+    if entry["margin"] > 0:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
+                       f"stay {entry['margin']:.4g} below the limit{_place(entry)}, within "
+                       f"the allowance for the floating-point rounding of their "
+                       f"computation ({entry['rounding_allowance']:.3g}: "
+                       f"{_rounding_text(guide)}); "
+                       f"{_no_witness(prop, search, varies)}", None, certificate)
     return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
                    f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
                    f"step may help; {_no_witness(prop, search, varies)}", None,
                    certificate)
+
+
+ROUNDING_STEPS = 4.0
+"""The allowance for the floating-point rounding of the sets, per unit of ||a||_1 of a
+constraint a.x <= b, is ROUNDING_STEPS (K + P)(n + 2) u max |x_i|: K steps of the
+horizon and P visits, each a product by a matrix of n columns (|fl(M x) - M x| <=
+gamma_(n+1) |M| |x|, Higham 2002, 3.5), u the unit roundoff, over the largest state
+reached; the factor 4 for the matrix exponential and the sums. An estimate from the
+standard error bounds, not an interval enclosure (docs/reachability.md 2)."""
+
+
+def _rounding(flowpipe, n: int, step: float, horizon: float) -> float:
+    """The rounding allowance per unit of ||a||_1 (ROUNDING_STEPS) of ``flowpipe``."""
+    steps = horizon / step + len(flowpipe.pieces)
+    return (ROUNDING_STEPS * steps * (n + 2) * np.finfo(float).eps / 2
+            * flowpipe.magnitude())
+
+
+def _rounding_text(flowpipe) -> str:
+    return (f"the states reach {flowpipe.magnitude():.3g} in absolute value, and each "
+            "product of a step rounds to about 1e-16 of that")
 
 
 def _no_witness(prop: Property, search: LocalSearch, varies: bool,
@@ -1339,7 +1369,7 @@ SEPARATION_TOL = 1e-9
 this (relative to max(1, |b|))."""
 
 
-def _meets(flowpipe, region: _Region, horizon: float):
+def _meets(flowpipe, region: _Region, horizon: float, rounding: float):
     """(meetings, closest, programs): per piece of ``flowpipe`` in the region's modes,
     its first set (piece, k) over [0, horizon] that may meet the region; the closest
     approach of the sets before them, (separation, row text or "", piece, k); and how
@@ -1351,8 +1381,14 @@ def _meets(flowpipe, region: _Region, horizon: float):
     finds none (t < 0), its dual y >= 0 (sum 1) combines the rows into one, y'H x <=
     y'b, that every point of the region keeps; the set misses the region when that
     row's least value over it is above y'b, checked here in numpy as for one row (the
-    solver's tolerances never decide it). Its excess is the separation."""
-    tol = SEPARATION_TOL * np.maximum(1.0, np.abs(region.b))
+    solver's tolerances never decide it). Its excess is the separation. A separation
+    within the rounding allowance of its row (``rounding`` per unit of its 1-norm,
+    :func:`_rounding`) does not count."""
+    def allowance(H: np.ndarray, b) -> np.ndarray:
+        return np.maximum(SEPARATION_TOL * np.maximum(1.0, np.abs(b)),
+                          rounding * np.abs(H).sum(axis=-1))
+
+    tol = allowance(region.H, region.b)
     meetings, closest, programs = [], None, 0
     for piece in flowpipe.pieces:
         if (region.modes is not None and piece.mode not in region.modes) or not piece.sets:
@@ -1377,15 +1413,15 @@ def _meets(flowpipe, region: _Region, horizon: float):
                              A_ub=np.hstack([region.H @ z.G, np.ones((region.b.size, 1))]),
                              b_ub=region.b - region.H @ z.c,
                              bounds=[(-1.0, 1.0)] * m + [(None, None)], method="highs")
-                separation, scale = -np.inf, 1.0
+                separation, least_gap = -np.inf, 0.0
                 if lp.status == 0 and -lp.fun < 0:
                     y = np.maximum(-lp.ineqlin.marginals, 0.0)
                     if y.sum() > 0:
                         y = y / y.sum()
                         h, beta = y @ region.H, float(y @ region.b)
                         separation = float(h @ z.c - np.abs(h @ z.G).sum()) - beta
-                        scale = max(1.0, abs(beta))
-                if not separation > SEPARATION_TOL * scale:
+                        least_gap = float(allowance(h, beta))
+                if not separation > least_gap:
                     meetings.append((piece, int(j)))
                     break
                 found = (separation, "", piece, int(j))
@@ -1408,7 +1444,8 @@ def check_never(model: Model, prop: Property) -> Result:
     if regions is None:
         return _result(model, prop, Verdict.UNKNOWN, start, shape)
     def meets(flowpipe) -> list:
-        return [_meets(flowpipe, region, prop.horizon) for region in regions]
+        rounding = _rounding(flowpipe, linear.n, step, prop.horizon)
+        return [_meets(flowpipe, region, prop.horizon, rounding) for region in regions]
 
     skipped, found = None, None
     if analysis.enclosing:
@@ -1491,8 +1528,12 @@ def check_never(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
     region, ((piece, k), *_others) = first_meeting
+    rounding = _rounding(flowpipe, linear.n, step, prop.horizon)
+    blurred = (f" (or comes within the allowance for the floating-point rounding of the "
+               f"sets, {rounding:.3g} per unit of a row's 1-norm: {_rounding_text(flowpipe)})"
+               if rounding > SEPARATION_TOL else "")
     return _result(model, prop, Verdict.UNKNOWN, start, f"a reachable set meets "
-                   f"{region.text} in {piece.mode}, {_span_text(piece, k)} after "
+                   f"{region.text}{blurred} in {piece.mode}, {_span_text(piece, k)} after "
                    "entering it; a smaller step may "
                    "help; no simulated witness was found", None, certificate)
 
@@ -1639,11 +1680,12 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
     if not flowpipe.complete:
         return flowpipe.reason
     by_name = {_mode_name(m): m for m in product.modes}
+    rounding = _rounding(flowpipe, linear.n, prop.step or T / 1000, T)
     for piece in flowpipe.pieces:
         if not piece.sets:
             continue
         inside = [k for k, region in enumerate(piece.sets)
-                  if any(_strictly_inside(r.H, r.b, region) for r in regions
+                  if any(_strictly_inside(r.H, r.b, region, rounding) for r in regions
                          if r.modes is None or piece.mode in r.modes)]
         reached = inside[0] if inside else None
         sets = piece.sets if reached is None else piece.sets[:reached]
@@ -1654,7 +1696,7 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
             return (f"runs may be in {piece.mode} until t = {last:.4g} s"
                     + (" before its sets lie in the goal" if reached is not None else ""))
         if reached is not None:
-            bad = _time_lock_row(linear, by_name[piece.mode], mode_of, sets, None)
+            bad = _time_lock_row(linear, by_name[piece.mode], mode_of, sets, None, rounding)
             if bad:
                 return bad
             continue
@@ -1662,7 +1704,7 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
             return (f"no clock row of its invariant ends the visit to {piece.mode} that "
                     f"starts at t = {piece.start_low:.4g} s, before t = {T:g} s")
         mode = by_name[piece.mode]
-        bad = _time_lock_row(linear, mode, mode_of, piece.sets, piece.end)
+        bad = _time_lock_row(linear, mode, mode_of, piece.sets, piece.end, rounding)
         if bad:
             return bad
         if not any(_enabled_everywhere(_exact_edge(linear, e), mode_of(e.target),
@@ -1699,7 +1741,7 @@ def _needs_environment(linear: _Linearised, edge: ProductEdge) -> bool:
 
 
 def _time_lock_row(linear: _Linearised, mode, mode_of, sets: list[Zonotope],
-                   end: Zonotope | None) -> str | None:
+                   end: Zonotope | None, rounding: float = 0.0) -> str | None:
     """Why a run may be time-locked in ``sets`` of a visit to the product mode: a set
     reaches the bound of a row of its invariant (all rows, the `always` requirements
     included). With ``end``, the time-point set where a clock ends the visit, the closed
@@ -1716,7 +1758,7 @@ def _time_lock_row(linear: _Linearised, mode, mode_of, sets: list[Zonotope],
     for h, b, strict, top in zip(rows.H, rows.b, rows.strict, tops):
         clock = end is not None and not strict and not np.any(h @ A) \
             and not np.any(h @ U.G) and not np.any(h[moved]) and not np.any(h @ end.G)
-        if not clock and top >= b - 1e-9 * max(1.0, abs(b)):
+        if not clock and top >= b - float(_slack_of(h, np.float64(b), 1e-9, rounding)):
             return (f"a set of {_mode_name(mode)} reaches the bound of an invariant row "
                     "there (a run may be time-locked)")
     return None
@@ -1729,20 +1771,30 @@ class _Parts:
     parts: tuple
 
 
-def _strictly_inside(H: np.ndarray, b: np.ndarray, region) -> bool:
+def _strictly_inside(H: np.ndarray, b: np.ndarray, region, rounding: float = 0.0) -> bool:
     """Every row of H x <= b holds strictly on the whole region (no rows: always): a goal
     region is the closure of its constraints, and strictly inside it every strict
-    constraint holds too."""
+    constraint holds too. ``rounding``: the sets' allowance per unit of a row's 1-norm
+    (:func:`_rounding`)."""
     if not H.shape[0]:
         return True
     tops = supports(H, [to_zonotope(region) or region])[0]
-    return bool(np.all(tops < b - 1e-9 * np.maximum(1.0, np.abs(b))))
+    return bool(np.all(tops < b - _slack_of(H, b, 1e-9, rounding)))
+
+
+def _slack_of(H: np.ndarray, b: np.ndarray, relative: float, rounding: float) -> np.ndarray:
+    """Each row's slack: ``relative`` times max(1, |b|), or the rounding allowance of
+    the sets (``rounding`` times the row's 1-norm) if larger."""
+    return np.maximum(relative * np.maximum(1.0, np.abs(b)), rounding * np.abs(H).sum(axis=-1))
 
 
 def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonotope) -> bool:
     """The edge's guard holds on the whole region, and the target's invariant, on its
     image by the reset (strict rows of both strictly). False for None (an edge that
-    cannot be read exactly)."""
+    cannot be read exactly). The region is the time-point set where a clock ends a
+    visit, on which a clock guard is met at its bound: a closed row may pass its bound
+    by ROUNDING (relative), and the sets' rounding allowance (:func:`_rounding`) is not
+    taken off, or no clock guard would ever hold there."""
     if edge is None:
         return False
     for (h, b), strict in zip(edge.guard, edge.rows_strict()):

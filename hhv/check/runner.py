@@ -80,8 +80,18 @@ def _load(path: Path, import_root: Path | None) -> Model | Result:
 def _check(model: Model, chosen: list[int]) -> list[Result]:
     """The results of the model's properties ``chosen`` (indices in own_properties)."""
     props = model.own_properties()
-    return [covering(model, props[i], ANALYSES[props[i].kind](model, props[i]))
+    return [_about(props[i], covering(model, props[i], ANALYSES[props[i].kind](model, props[i])))
             for i in chosen]
+
+
+def _about(prop: Property, result: Result) -> Result:
+    """``result``, marked as about the named approximation the property asked for."""
+    asked = prop.linearised or (prop.loop is not None and prop.loop.linearised)
+    if not asked or result.verdict is Verdict.ERROR:
+        return result
+    return replace(result, approximation="linearised (the small-angle model)"
+                   if prop.kind is PropertyKind.ALWAYS else
+                   "linearised (the Jacobian linearisation at the equilibrium)")
 
 
 def covering(model: Model, prop: Property, result: Result) -> Result:

@@ -39,6 +39,8 @@ class Result:
     diagnostics: tuple[Diagnostic, ...] = ()  # why the spec is invalid (verdict error)
     certificate: Any = None  # what the analysis computed: for proved, the evidence (solver,
     #                          matrices, sets, margins); for unknown, what it found, labelled
+    approximation: str | None = None  # the named approximation the verdict is about
+    #                                   (the property's `linearised`), None: the model itself
 
     def as_json(self) -> dict:
         data = {
@@ -46,7 +48,7 @@ class Result:
             "verdict": self.verdict.value, "method": self.method,
             "time_s": round(self.time_s, 6), "margin": self.margin,
             "message": self.message, "witness": self.witness,
-            "certificate": self.certificate,
+            "certificate": self.certificate, "approximation": self.approximation,
         }
         if self.diagnostics:
             data["diagnostics"] = [{
@@ -68,9 +70,14 @@ class Report:
     files: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, int]:
+        """Results per verdict, and ``approximate``: how many of the proved and violated
+        ones are about a named approximation rather than the model."""
         counts = {v.value: 0 for v in Verdict}
+        counts["approximate"] = 0
         for result in self.results:
             counts[result.verdict.value] += 1
+            if result.approximation and result.verdict in (Verdict.PROVED, Verdict.VIOLATED):
+                counts["approximate"] += 1
         return counts
 
     def exit_code(self, allow_unknown: bool = False) -> int:

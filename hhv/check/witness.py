@@ -38,7 +38,9 @@ from scipy.optimize import brentq, linprog, minimize_scalar
 from hhv.reach.hybrid import supports
 
 WITNESS_TOL = 1e-6
-"""A simulated value must pass the limit by this much (relative to max(1, |limit|))."""
+"""A simulated value must pass the limit by this much, relative to max(1, |limit|) and
+to the size of the terms of a.x along the run (the simulation's error scales with the
+states)."""
 WITNESS_TRIES = 4
 """Visits tried per property before the verdict stays unknown."""
 LP_CELLS = 300
@@ -340,8 +342,11 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 S, s = row.side
                 grid = np.linspace(s0, s1, max(2, int(math.ceil(10 * (s1 - s0) / dt)) + 1))
                 y = sol.sol(grid)
-                inside = (a @ y >= limit + tol) & np.all(
-                    S @ y <= (s - WITNESS_TOL * np.maximum(1.0, np.abs(s)))[:, None], axis=0)
+                scale = np.abs(y).max(initial=0.0)    # the simulation's error scales with it
+                inside = (a @ y >= limit + max(tol, WITNESS_TOL * np.abs(a).sum() * scale)) \
+                    & np.all(S @ y <= (s - WITNESS_TOL * np.maximum(
+                        np.maximum(1.0, np.abs(s)), np.abs(S).sum(axis=1) * scale))[:, None],
+                        axis=0)
                 if inside.any():
                     t_hit = float(grid[np.argmax(inside)])
             # the run must be one of the model up to the violation, not after it
@@ -379,12 +384,14 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
 
 def _passes(sol, row: Row, grid: np.ndarray, Y: np.ndarray) -> float | None:
     """The first instant where a simulated piece passes the row's limit (by WITNESS_TOL,
-    relative), on its dense output; None if it does not. On the dense grid of
+    relative to the largest of 1, |limit| and |a| |x| over the piece, since the
+    simulation's error scales with the states), on its dense output; None if it does not. On the dense grid of
     :func:`_dense` (``grid``, the states there ``Y``), and at the peaks between its
     samples before the first sample past the limit (:func:`_candidates`,
     :func:`_peak`): a row may pass its limit and come back within a solver step,
     before the run's first sample past it."""
-    level = row.limit + WITNESS_TOL * max(1.0, abs(row.limit))
+    terms = float((np.abs(row.a) @ np.abs(Y)).max(initial=0.0))   # the sum's largest terms
+    level = row.limit + WITNESS_TOL * max(1.0, abs(row.limit), terms)
 
     def excess(t: float) -> float:
         return float(row.a @ sol.sol(t)) - level

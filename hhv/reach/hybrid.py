@@ -209,6 +209,20 @@ class HybridFlowpipe:
     def modes_reached(self) -> set[str]:
         return {p.mode for p in self.pieces if p.sets}
 
+    def magnitude(self) -> float:
+        """The largest |x_i| over every set of every piece (0 if there is none): the
+        scale of the floating-point rounding in their computation."""
+        top = 0.0
+        for piece in self.pieces:
+            groups: dict[int, list[Zonotope]] = {}
+            for z in piece.sets:
+                groups.setdefault(z.G.shape[1], []).append(z)
+            for group in groups.values():
+                c = np.abs(np.array([z.c for z in group]))
+                G = np.abs(np.array([z.G for z in group])).sum(axis=2)
+                top = max(top, float((c + G).max(initial=0.0)))
+        return top
+
 
 def _peak(piece: Piece, d: np.ndarray, keep: np.ndarray, values: np.ndarray,
           floor: float) -> tuple[float, int]:

@@ -269,6 +269,48 @@ def test_no_local_search_is_offered_without_a_disturbance(tmp_path, option):
     assert "falsify = N" not in result.message and "nor by" not in result.message
 
 
+OFFSET = """\
+automaton P {
+  state x (a, b, z);
+  mode m { flow { der(x.a) = x.b; der(x.b) = -(x.a - x.z); der(x.z) = 0; } }
+  initial m { x in point([%s; 0; %s]); }
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property holds on S: always P.x.a + P.x.b - P.x.z <= 1.4138 with { horizon = 10; step = 0.001; };
+property misses on S: never P.x.a + P.x.b - P.x.z >= 1.4138 with { horizon = 10; step = 0.001; };
+"""
+
+
+@pytest.mark.parametrize("offset", [0, 10**10])
+def test_the_rounding_of_large_states_is_allowed_for(tmp_path, offset):
+    """An oscillator about the constant state z: a - z = cos t, b = -sin t, so
+    a + b - z = sqrt(2) cos(t + pi/4) reaches sqrt(2) = 1.41421 at t = 7 pi/4, past 1.4138:
+    both properties are false. About z = 1e10 the sets' bound came out 1.41329 (the
+    rounding of products of states of 1e10, 1e-6 each over 10^4 steps, is not enclosed),
+    and both were proved (an audit of 2026-12-22). The allowance for that rounding,
+    0.67 there, now leaves them unknown and says why. About z = 0 the sets' bound is
+    sound (above sqrt(2)), and the same rows are not proved either; with a limit of
+    1.4143, above the truth, they are."""
+    path = tmp_path / "offset.hhv"
+    path.write_text(OFFSET % (offset + 1, offset))
+    found = {r.property: r for r in check_file(path)}
+    if offset:
+        for name in ("holds", "misses"):
+            assert found[name].verdict is Verdict.UNKNOWN, found[name].message
+            assert "floating-point rounding" in found[name].message
+        row, = found["holds"].certificate["constraints"]
+        assert 0 < row["margin"] < row["rounding_allowance"]
+        return
+    assert found["holds"].verdict is not Verdict.PROVED
+    assert found["misses"].verdict is not Verdict.PROVED
+    path.write_text((OFFSET % (1, 0)).replace("1.4138", "1.4143"))
+    found = {r.property: r for r in check_file(path)}
+    assert found["holds"].verdict is Verdict.PROVED and found["misses"].verdict is Verdict.PROVED
+    row, = found["holds"].certificate["constraints"]
+    assert row["rounding_allowance"] < 1e-8
+
+
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     """The spec's composed flows (``flows``: state name -> expression) evaluated at
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
@@ -635,7 +677,14 @@ def test_the_enclosure_never_proves_what_only_the_small_angle_model_satisfies(tm
     approximate = found["approximate"]
     assert approximate.verdict is Verdict.PROVED
     assert "small-angle" in approximate.method and "approximation" in approximate.message
+    assert approximate.approximation == "linearised (the small-angle model)"
+    from hhv.check.verdict import Report
+    from hhv.report import report_text
+    last = report_text(Report(list(found.values()), [str(path)])).splitlines()[-1]
+    assert last.endswith("2 proved, 1 violated, 0 unknown, 0 error (1 of the proved and "
+                         "violated about a named approximation, `linearised`, not the model)")
     exact = found["exact"]
+    assert exact.approximation is None
     assert exact.verdict is Verdict.VIOLATED
     assert exact.witness["value"] >= 0.5 and exact.witness["time_s"] < 1.0
     slow = found["slow"]
@@ -787,16 +836,21 @@ def test_never_a_region_by_rows_and_by_linear_program():
                        tuple(f"row {i}" for i in range(len(b))), None)
 
     # x >= 1.5: the row x >= 1.5 misses the square by 0.5
-    meetings, closest, programs = _meets(square, region([[-1, 0]], [-1.5]), 1.0)
+    meetings, closest, programs = _meets(square, region([[-1, 0]], [-1.5]), 1.0, 0.0)
     assert not meetings and programs == 0 and abs(closest[0] - 0.5) < 1e-12
+    # the same within a rounding allowance of 0.6 per unit of the row's 1-norm: it meets
+    meetings, _closest, _programs = _meets(square, region([[-1, 0]], [-1.5]), 1.0, 0.6)
+    assert meetings == [(square.pieces[0], 0)]
     # x + y >= 1.5 and x <= 0.2: each row meets the square, together they do not
     # (x <= 0.2 leaves y >= 1.3). The dual weighs both rows by 1/2: -y/2 <= -0.65 holds
     # in the region, and -y/2 >= -0.5 on the square, 0.15 above
-    meetings, closest, programs = _meets(square, region([[-1, -1], [1, 0]], [-1.5, 0.2]), 1.0)
+    meetings, closest, programs = _meets(square, region([[-1, -1], [1, 0]], [-1.5, 0.2]), 1.0,
+                                         0.0)
     assert not meetings and programs == 1 and closest[1] == ""
     assert abs(closest[0] - 0.15) < 1e-9
     # x + y >= 1.5 and x <= 0.6: (0.6, 0.9) is in both
-    meetings, _closest, programs = _meets(square, region([[-1, -1], [1, 0]], [-1.5, 0.6]), 1.0)
+    meetings, _closest, programs = _meets(square, region([[-1, -1], [1, 0]], [-1.5, 0.6]), 1.0,
+                                          0.0)
     assert meetings == [(square.pieces[0], 0)] and programs == 1
 
 
