@@ -357,23 +357,28 @@ rounding, in units of n u ||A||_2 (LAPACK's eig is backward stable: Anderson et 
 LAPACK Users' Guide, 4.8)."""
 
 
-def _unstable(A: np.ndarray) -> tuple[float, float]:
-    """(the largest real part of a computed eigenvalue of A, how far rounding may have
-    moved it). The computed eigenvalues are exact for some A + E with ||E|| <= eps =
-    EIG_ROUNDING n u ||A||; by Bauer and Fike (1960) each eigenvalue of A lies within
-    r = cond(V) eps of one of them (V the computed eigenvectors), and a connected union
-    of k such discs holds k of A's eigenvalues. The radius returned is the extent of the
-    union that holds the largest real part, so that top - radius > 0 means A has an
-    eigenvalue in the open right half-plane. A defective A has cond(V) near 1/u, and
-    then nothing is decided."""
+def _unstable(A: np.ndarray, measure=np.real, scale: float = 1.0) -> tuple[float, float]:
+    """(the largest ``measure`` (the real part, or with np.abs the modulus) of a computed
+    eigenvalue of A, how far rounding may have moved it). The computed eigenvalues are
+    exact for some A + E with ||E|| <= eps = EIG_ROUNDING n u ||A|| ``scale`` (``scale``
+    counts the rounding of A itself, for a product of matrix exponentials); by Bauer and
+    Fike (1960) each eigenvalue of A lies within r = cond(V) eps of one of them (V the
+    computed eigenvectors), and a connected union of k such discs holds k of A's
+    eigenvalues. The radius returned is the extent of the union that holds the largest
+    measure, plus r (both measures move by at most the distance), so that top - radius
+    > 0 means A has an eigenvalue in the open right half-plane (with np.abs, top - radius
+    > 1: outside the unit circle). A defective A has cond(V) near 1/u, and then nothing
+    is decided."""
     n = A.shape[0]
     values, V = np.linalg.eig(A)
-    eps = EIG_ROUNDING * n * np.finfo(float).eps / 2 * np.linalg.norm(A, 2)
+    eps = EIG_ROUNDING * n * np.finfo(float).eps / 2 * np.linalg.norm(A, 2) * scale
     r = float(np.linalg.cond(V)) * eps if np.all(np.isfinite(V)) else math.inf
+    sizes = measure(values)
+    top = float(sizes.max())
     if not math.isfinite(r):
-        return float(values.real.max()), math.inf
-    # the discs' connected union around the eigenvalue of largest real part
-    members = {int(np.argmax(values.real))}
+        return top, math.inf
+    # the discs' connected union around the eigenvalue of largest measure
+    members = {int(np.argmax(sizes))}
     grown = True
     while grown:
         grown = False
@@ -381,8 +386,7 @@ def _unstable(A: np.ndarray) -> tuple[float, float]:
             if j not in members and min(abs(values[j] - values[i]) for i in members) <= 2 * r:
                 members.add(j)
                 grown = True
-    top = float(values.real.max())
-    lowest = min(float(values[j].real) for j in members)
+    lowest = min(float(sizes[j]) for j in members)
     return top, float(top - lowest + r)
 
 
@@ -419,8 +423,15 @@ def switching_counterexample(matrices: list[np.ndarray], periods=None) -> dict |
             monodromy = expm(matrices[1] * t2) @ first
             radius = float(np.max(np.abs(np.linalg.eigvals(monodromy))))
             if best is None or radius > best[0]:
-                best = (radius, float(t1), float(t2))
-    if best is not None and best[0] > 1 + 1e-6:
-        return {"kind": "periodic switching", "times_s": [best[1], best[2]],
-                "spectral_radius": best[0]}
-    return None
+                best = (radius, float(t1), float(t2), monodromy)
+    if best is None or best[0] <= 1 + 1e-6:
+        return None
+    # the exponentials' rounding, relative to ||A t|| each (Higham 2005), and the
+    # eigenvalues': the spectral radius must pass 1 beyond both
+    radius, t1, t2, monodromy = best
+    scale = 1.0 + np.linalg.norm(matrices[0], 2) * t1 + np.linalg.norm(matrices[1], 2) * t2
+    top, moved = _unstable(monodromy, np.abs, scale)
+    if top - moved <= 1:
+        return None
+    return {"kind": "periodic switching", "times_s": [t1, t2], "spectral_radius": radius,
+            "rounding_radius": moved}
