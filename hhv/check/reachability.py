@@ -812,7 +812,7 @@ def check_always(model: Model, prop: Property) -> Result:
     else:
         guide = flowpipe if flowpipe is not None else analysis.probe
         bounds, where = _bounds(guide, rows, prop.horizon)
-    rounding = _rounding(guide, linear.n, step, prop.horizon)
+    rounding = guide.rounding(linear.n, step, prop.horizon)
     report, worst, blurred = [], None, None
     for row, bound, at in zip(rows, bounds, where):
         if at is None:          # no reachable set in the row's modes
@@ -908,22 +908,6 @@ def check_always(model: Model, prop: Property) -> Result:
                    f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
                    f"step may help; {_no_witness(prop, search, varies)}", None,
                    certificate)
-
-
-ROUNDING_STEPS = 4.0
-"""The allowance for the floating-point rounding of the sets, per unit of ||a||_1 of a
-constraint a.x <= b, is ROUNDING_STEPS (K + P)(n + 2) u max |x_i|: K steps of the
-horizon and P visits, each a product by a matrix of n columns (|fl(M x) - M x| <=
-gamma_(n+1) |M| |x|, Higham 2002, 3.5), u the unit roundoff, over the largest state
-reached; the factor 4 for the matrix exponential and the sums. An estimate from the
-standard error bounds, not an interval enclosure (docs/reachability.md 2)."""
-
-
-def _rounding(flowpipe, n: int, step: float, horizon: float) -> float:
-    """The rounding allowance per unit of ||a||_1 (ROUNDING_STEPS) of ``flowpipe``."""
-    steps = horizon / step + len(flowpipe.pieces)
-    return (ROUNDING_STEPS * steps * (n + 2) * np.finfo(float).eps / 2
-            * flowpipe.magnitude())
 
 
 def _rounding_text(flowpipe) -> str:
@@ -1383,7 +1367,7 @@ def _meets(flowpipe, region: _Region, horizon: float, rounding: float):
     row's least value over it is above y'b, checked here in numpy as for one row (the
     solver's tolerances never decide it). Its excess is the separation. A separation
     within the rounding allowance of its row (``rounding`` per unit of its 1-norm,
-    :func:`_rounding`) does not count."""
+    :meth:`HybridFlowpipe.rounding`) does not count."""
     def allowance(H: np.ndarray, b) -> np.ndarray:
         return np.maximum(SEPARATION_TOL * np.maximum(1.0, np.abs(b)),
                           rounding * np.abs(H).sum(axis=-1))
@@ -1444,7 +1428,7 @@ def check_never(model: Model, prop: Property) -> Result:
     if regions is None:
         return _result(model, prop, Verdict.UNKNOWN, start, shape)
     def meets(flowpipe) -> list:
-        rounding = _rounding(flowpipe, linear.n, step, prop.horizon)
+        rounding = flowpipe.rounding(linear.n, step, prop.horizon)
         return [_meets(flowpipe, region, prop.horizon, rounding) for region in regions]
 
     skipped, found = None, None
@@ -1528,7 +1512,7 @@ def check_never(model: Model, prop: Property) -> Result:
         return _result(model, prop, Verdict.UNKNOWN, start, f"incomplete: {flowpipe.reason}",
                        None, certificate)
     region, ((piece, k), *_others) = first_meeting
-    rounding = _rounding(flowpipe, linear.n, step, prop.horizon)
+    rounding = flowpipe.rounding(linear.n, step, prop.horizon)
     blurred = (f" (or comes within the allowance for the floating-point rounding of the "
                f"sets, {rounding:.3g} per unit of a row's 1-norm: {_rounding_text(flowpipe)})"
                if rounding > SEPARATION_TOL else "")
@@ -1680,7 +1664,7 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
     if not flowpipe.complete:
         return flowpipe.reason
     by_name = {_mode_name(m): m for m in product.modes}
-    rounding = _rounding(flowpipe, linear.n, prop.step or T / 1000, T)
+    rounding = flowpipe.rounding(linear.n, prop.step or T / 1000, T)
     for piece in flowpipe.pieces:
         if not piece.sets:
             continue
@@ -1775,7 +1759,7 @@ def _strictly_inside(H: np.ndarray, b: np.ndarray, region, rounding: float = 0.0
     """Every row of H x <= b holds strictly on the whole region (no rows: always): a goal
     region is the closure of its constraints, and strictly inside it every strict
     constraint holds too. ``rounding``: the sets' allowance per unit of a row's 1-norm
-    (:func:`_rounding`)."""
+    (:meth:`HybridFlowpipe.rounding`)."""
     if not H.shape[0]:
         return True
     tops = supports(H, [to_zonotope(region) or region])[0]
@@ -1793,7 +1777,7 @@ def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonot
     image by the reset (strict rows of both strictly). False for None (an edge that
     cannot be read exactly). The region is the time-point set where a clock ends a
     visit, on which a clock guard is met at its bound: a closed row may pass its bound
-    by ROUNDING (relative), and the sets' rounding allowance (:func:`_rounding`) is not
+    by ROUNDING (relative), and the sets' rounding allowance (:meth:`HybridFlowpipe.rounding`) is not
     taken off, or no clock guard would ever hold there."""
     if edge is None:
         return False

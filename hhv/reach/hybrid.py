@@ -35,7 +35,10 @@ each initial (mode, set), :func:`reach_hybrid` computes the zonotope flowpipe of
   rotor's flapping) move within a step; one set over the whole step encloses that
   motion by a chord and a hull, which the next visit inherits through its joined
   start (on the Fig. 10 mission, |b1| in Emergency from 1.10 to 0.43 rad, small-angle
-  model, docs/reachability.md 3).
+  model, docs/reachability.md 3);
+* widens every invariant and guard row where it cuts a set by the allowance for the
+  floating-point rounding of the sets so far (ROUNDING_STEPS; the clock rows' times
+  stay exact), so that rounding never cuts a state of a mode or hides a jump.
 
 Pending starts in the same mode are joined (interval hull, union of start
 windows) before the mode is computed, and modes are taken in the topological
@@ -212,16 +215,46 @@ class HybridFlowpipe:
     def magnitude(self) -> float:
         """The largest |x_i| over every set of every piece (0 if there is none): the
         scale of the floating-point rounding in their computation."""
-        top = 0.0
-        for piece in self.pieces:
-            groups: dict[int, list[Zonotope]] = {}
-            for z in piece.sets:
-                groups.setdefault(z.G.shape[1], []).append(z)
-            for group in groups.values():
-                c = np.abs(np.array([z.c for z in group]))
-                G = np.abs(np.array([z.G for z in group])).sum(axis=2)
-                top = max(top, float((c + G).max(initial=0.0)))
-        return top
+        return max((_magnitude(piece.sets) for piece in self.pieces), default=0.0)
+
+    def rounding(self, n: int, step: float, horizon: float) -> float:
+        """The rounding allowance of these sets per unit of ||a||_1 (ROUNDING_STEPS)."""
+        return rounding_allowance(self.magnitude(), n, horizon / step + len(self.pieces))
+
+
+ROUNDING_STEPS = 4.0
+"""The allowance for the floating-point rounding of the sets, per unit of ||a||_1 of a
+row a.x <= b, is ROUNDING_STEPS (K + P)(n + 2) u max |x_i|: K steps of the horizon and
+P visits, each a product by a matrix of n columns (|fl(M x) - M x| <= gamma_(n+1) |M|
+|x|, Higham 2002, 3.5), u the unit roundoff, over the largest state reached; the factor
+4 for the matrix exponential and the sums. An estimate from the standard error bounds,
+not an interval enclosure (docs/reachability.md 2). The search widens every invariant
+and guard row that it cuts by it; the checks take it off every margin."""
+
+
+def rounding_allowance(magnitude: float, n: int, steps: float) -> float:
+    """ROUNDING_STEPS's allowance for ``steps`` products over states up to ``magnitude``."""
+    return ROUNDING_STEPS * steps * (n + 2) * np.finfo(float).eps / 2 * magnitude
+
+
+def _magnitude(sets: list[Zonotope]) -> float:
+    """The largest |x_i| over the zonotopes (0 if there are none)."""
+    top = 0.0
+    groups: dict[int, list[Zonotope]] = {}
+    for z in sets:
+        groups.setdefault(z.G.shape[1], []).append(z)
+    for group in groups.values():
+        c = np.abs(np.array([z.c for z in group]))
+        G = np.abs(np.array([z.G for z in group])).sum(axis=2)
+        top = max(top, float((c + G).max(initial=0.0)))
+    return top
+
+
+def _widened(rows: tuple[np.ndarray, np.ndarray], rounding: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The half-spaces H x <= b with each b moved out by ``rounding`` ||h||_1."""
+    H, b = rows
+    return H, b + rounding * np.abs(H).sum(axis=1) if H.size else b
 
 
 def _peak(piece: Piece, d: np.ndarray, keep: np.ndarray, values: np.ndarray,
@@ -400,6 +433,7 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
     by_name = {m.name: m for m in modes}
     rank = _order(modes, edges)
     result = HybridFlowpipe()
+    magnitude = 0.0      # the largest |x_i| of the sets so far, for the rounding allowance
     pending: list[tuple] = [
         (name, to_zonotope(region) or region, 0.0, 0.0, 0, None, None)
         for name, region in initial]
@@ -416,9 +450,11 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
         piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
                                           delta, (order, input_order),
                                           [e for e in edges if e.source == name],
-                                          max_jumps, members)
+                                          max_jumps, members,
+                                          (magnitude, horizon / delta + len(result.pieces)))
         if piece is None:
             continue
+        magnitude = max(magnitude, _magnitude(piece.sets))
         piece.origin = min(joined, key=lambda p: p[2])[5]
         result.pieces.append(piece)
         if reason:
@@ -462,12 +498,15 @@ def _flowpipe(A: np.ndarray, start: Zonotope, U: Zonotope, step: float, steps: i
 def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: int,
            horizon: float, delta: float, orders: tuple[float, float],
            edges: list[LinearEdge],
-           max_jumps: int, members: list | None = None):
+           max_jumps: int, members: list | None = None,
+           rounding: tuple[float, float] = (0.0, 0.0)):
     """One visit: its piece, the starts it gives in other modes, and a reason if the
     jump bound cut it short. ``members``: the sets whose hull is ``start``, as
     (sets, M, c) with the reset x := M x + c that maps them (None: none), for the
     union flowpipe of the piece's bounds (the sets themselves: the source's, not
-    copies, until the target is computed)."""
+    copies, until the target is computed). ``rounding``: the largest |x_i| of the sets
+    before and the products computed so far, for the rounding allowance by which every
+    invariant and guard row is widened where it cuts (ROUNDING_STEPS)."""
     U = to_zonotope(mode.U)
     clocks, others = [], []
     for a, b in mode.invariant:
@@ -481,8 +520,10 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         duration = min(duration, t_off)
     ended = duration < horizon - low - _TIME_TOL * max(1.0, horizon)   # by a clock
     n = mode.A.shape[0]
-    invariant = _rows(mode.invariant, n)
-    start = _cut(start, _rows([(a, b) for a, b, _ in others], n))
+    seen, products = rounding
+    blur = rounding_allowance(max(seen, _magnitude([start])), n, products)
+    invariant = _widened(_rows(mode.invariant, n), blur)
+    start = _cut(start, _widened(_rows([(a, b) for a, b, _ in others], n), blur))
     if start is None:
         return None, [], ""
     start = start.reduce(START_ORDER)
@@ -497,6 +538,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
         sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
+        blur = rounding_allowance(max(seen, _magnitude(sets)), n, products + steps)
+        invariant = _widened(_rows(mode.invariant, n), blur)
         kept: list[Zonotope] = []
         contact = None
         for region, cut in zip(sets, _cuts(sets, invariant)):
@@ -529,13 +572,13 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         instant = t_off - t_on <= _TIME_TOL * max(1.0, t_off)
         if instant and abs(t_on - duration) <= _TIME_TOL * max(1.0, duration) \
                 and end is not None:
-            region = _cut(end, _rows([(a, b) for a, b, _ in others] + list(mode.invariant),
-                                     n))
+            region = _cut(end, _widened(_rows([(a, b) for a, b, _ in others]
+                                              + list(mode.invariant), n), blur))
             if region is None:
                 continue
             regions, first, last = [region], low + duration, high + duration
         else:
-            guard = _rows(edge.guard, n)
+            guard = _widened(_rows(edge.guard, n), blur)
             hits = [(k, g) for k, g in enumerate(_cuts(piece.sets, guard)) if g is not None]
             if not hits:
                 continue
@@ -547,7 +590,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
             continue
         if len(regions) > 1:
             after = _enclosure(regions, [a for a, _b, _c in others],
-                               list(edge.guard) + list(mode.invariant))
+                               [(a, b + blur * float(np.abs(a).sum()))
+                                for a, b in list(edge.guard) + list(mode.invariant)])
             if after is None:
                 continue
         else:

@@ -107,6 +107,25 @@ def test_a_clock_guard_is_taken_at_its_instant_from_the_time_point_set():
     assert len(first.sets) * first.delta == pytest.approx(1.0)
 
 
+@pytest.mark.parametrize("offset, reached", [(0.0, False), (1e6, True)])
+def test_a_guard_within_the_rounding_allowance_is_taken(offset, reached):
+    """a - z = 1.41379 cos t reaches 1.41379 at most and the guard is a - z >= 1.4138:
+    the sets miss it by 1e-5. About z = 0 that is far beyond their rounding, and the
+    edge is never taken. About z = 1e6 the rounding of 10^4 steps may reach it
+    (ROUNDING_STEPS: 2.2e-5 per unit of a row's 1-norm; the cut's own margin, 1e-12 of
+    the terms, is 2e-6): the search widens the guard by the allowance and takes the
+    edge, an over-approximation, so that no behaviour is lost to rounding (an audit of
+    2026-12-22 found bounds 9e-4 below the truth about z = 1e10)."""
+    A = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    U = Point([0.0, 0.0, 0.0])
+    modes = [LinearMode("m", A, U), LinearMode("bad", np.zeros((3, 3)), U)]
+    guard = ((np.array([-1.0, 0.0, 1.0]), -1.4138),)
+    edges = [LinearEdge("m", "bad", guard, np.eye(3), np.zeros(3))]
+    start = Point([offset + 1.41379, 0.0, offset])
+    result = reach_hybrid(modes, edges, [("m", start)], 10.0, 0.001)
+    assert any(p.mode == "bad" for p in result.pieces) is reached
+
+
 def test_cut_keeps_every_point_of_the_intersection():
     """Points of a random zonotope that satisfy every half-space (found by sampling its
     factors) lie in the cut zonotope; a half-space that excludes the zonotope gives None."""
