@@ -151,6 +151,7 @@ class Piece:
     #                              ends the visit before the horizon (None: no such end)
     spans: np.ndarray | None = None
     joined: UnionFlowpipe | None = None   # the flowpipe from the members of a joined start
+    magnitude: float = 0.0       # the largest |x_i| of the visit's sets (before any cut)
 
     def span(self, k: int) -> tuple[float, float]:
         """The times (s) after the visit's start that set k covers."""
@@ -215,7 +216,7 @@ class HybridFlowpipe:
     def magnitude(self) -> float:
         """The largest |x_i| over every set of every piece (0 if there is none): the
         scale of the floating-point rounding in their computation."""
-        return max((_magnitude(piece.sets) for piece in self.pieces), default=0.0)
+        return max((piece.magnitude for piece in self.pieces), default=0.0)
 
     def rounding(self, n: int, step: float, horizon: float) -> float:
         """The rounding allowance of these sets per unit of ||a||_1 (ROUNDING_STEPS)."""
@@ -454,7 +455,7 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
                                           (magnitude, horizon / delta + len(result.pieces)))
         if piece is None:
             continue
-        magnitude = max(magnitude, _magnitude(piece.sets))
+        magnitude = max(magnitude, piece.magnitude)
         piece.origin = min(joined, key=lambda p: p[2])[5]
         result.pieces.append(piece)
         if reason:
@@ -521,7 +522,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     ended = duration < horizon - low - _TIME_TOL * max(1.0, horizon)   # by a clock
     n = mode.A.shape[0]
     seen, products = rounding
-    blur = rounding_allowance(max(seen, _magnitude([start])), n, products)
+    size = _magnitude([start])
+    blur = rounding_allowance(max(seen, size), n, products)
     invariant = _widened(_rows(mode.invariant, n), blur)
     start = _cut(start, _widened(_rows([(a, b) for a, b, _ in others], n), blur))
     if start is None:
@@ -538,7 +540,8 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
         sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
-        blur = rounding_allowance(max(seen, _magnitude(sets)), n, products + steps)
+        size = max(size, _magnitude(sets))
+        blur = rounding_allowance(max(seen, size), n, products + steps)
         invariant = _widened(_rows(mode.invariant, n), blur)
         kept: list[Zonotope] = []
         contact = None
@@ -555,6 +558,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
                 [block for group, M, c in members for block in reduce_members(group, M, c)],
                 parts)
         end = end if len(kept) == len(sets) else None
+    piece.magnitude = size
     if ended:
         piece.end = end
     out, reason = [], ""
