@@ -506,8 +506,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     (sets, M, c) with the reset x := M x + c that maps them (None: none), for the
     union flowpipe of the piece's bounds (the sets themselves: the source's, not
     copies, until the target is computed). ``rounding``: the largest |x_i| of the sets
-    before and the products computed so far, for the rounding allowance by which every
-    invariant and guard row is widened where it cuts (ROUNDING_STEPS)."""
+    before, and the products the allowance counts (the horizon's steps and the visits so
+    far), for the rounding allowance by which every invariant and guard row is widened
+    where it cuts (ROUNDING_STEPS)."""
     U = to_zonotope(mode.U)
     clocks, others = [], []
     for a, b in mode.invariant:
@@ -524,7 +525,6 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     seen, products = rounding
     size = _magnitude([start])
     blur = rounding_allowance(max(seen, size), n, products)
-    invariant = _widened(_rows(mode.invariant, n), blur)
     start = _cut(start, _widened(_rows([(a, b) for a, b, _ in others], n), blur))
     if start is None:
         return None, [], ""
@@ -541,7 +541,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         step = duration / steps
         sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
         size = max(size, _magnitude(sets))
-        blur = rounding_allowance(max(seen, size), n, products + steps)
+        blur = rounding_allowance(max(seen, size), n, products)
         invariant = _widened(_rows(mode.invariant, n), blur)
         kept: list[Zonotope] = []
         contact = None
