@@ -911,8 +911,8 @@ def check_always(model: Model, prop: Property) -> Result:
 
 
 def _rounding_text(flowpipe) -> str:
-    return (f"the states reach {flowpipe.magnitude():.3g} in absolute value, and each "
-            "product of a step rounds to about 1e-16 of that")
+    return (f"the states and the terms of their products reach {flowpipe.magnitude():.3g} "
+            "in absolute value, and each product rounds to about 1e-16 of that")
 
 
 def _no_witness(prop: Property, search: LocalSearch, varies: bool,
@@ -1691,8 +1691,9 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
         bad = _time_lock_row(linear, mode, mode_of, piece.sets, piece.end, rounding)
         if bad:
             return bad
+        flow = linear.flow(mode)
         if not any(_enabled_everywhere(_exact_edge(linear, e), mode_of(e.target),
-                                       piece.end)
+                                       piece.end, (flow[0], flow[1]), rounding)
                    for e in product.edges
                    if e.source == mode and not _needs_environment(linear, e)):
             return (f"where a clock ends the visit to {piece.mode}, no edge that the "
@@ -1772,26 +1773,35 @@ def _slack_of(H: np.ndarray, b: np.ndarray, relative: float, rounding: float) ->
     return np.maximum(relative * np.maximum(1.0, np.abs(b)), rounding * np.abs(H).sum(axis=-1))
 
 
-def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonotope) -> bool:
+def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonotope,
+                        flow: tuple[np.ndarray, Zonotope], rounding: float) -> bool:
     """The edge's guard holds on the whole region, and the target's invariant, on its
     image by the reset (strict rows of both strictly). False for None (an edge that
     cannot be read exactly). The region is the time-point set where a clock ends a
-    visit, on which a clock guard is met at its bound: a closed row may pass its bound
-    by ROUNDING (relative), and the sets' rounding allowance (:meth:`HybridFlowpipe.rounding`) is not
-    taken off, or no clock guard would ever hold there."""
+    visit (``flow``: the mode's A and input set): a guard row that moves with the clock
+    (a.A = 0, no input, flat on the region, a rate) is met there at its bound, and may
+    pass it by ROUNDING (relative). Every other row must hold beyond the sets' rounding
+    allowance (``rounding`` per unit of its 1-norm): an audit of 2026-12-22 proved
+    `eventually` where x = 1 - 5e-13 met a guard x >= 1 within the relative slack."""
     if edge is None:
         return False
+    A, U = flow
     for (h, b), strict in zip(edge.guard, edge.rows_strict()):
-        top, slack = supports(h[None, :], [region])[0, 0], ROUNDING * max(1.0, abs(b))
-        if (top >= b - slack) if strict else (top > b + slack):
+        top = supports(h[None, :], [region])[0, 0]
+        clock = (not np.any(h @ A) and not np.any(h @ U.G) and float(h @ U.c) != 0
+                 and not np.any(h @ region.G))
+        slack = (ROUNDING * max(1.0, abs(b)) if clock and not strict
+                 else -float(_slack_of(h, np.float64(b), 0.0, rounding)))
+        if (top >= b + min(slack, 0.0)) if strict else (top > b + slack):
             return False
     image = region.linear_map(edge.M)
     image = Zonotope(image.c + edge.c, image.G)
     if not target.H.size:
         return True
     tops = supports(target.H, [image])[0]
-    slack = ROUNDING * np.maximum(1.0, np.abs(target.b))
-    return bool(np.all(np.where(target.strict, tops < target.b - slack, tops <= target.b + slack)))
+    tight = _slack_of(target.H, target.b, 0.0, rounding)
+    return bool(np.all(np.where(target.strict, tops < target.b - tight,
+                                tops <= target.b - tight)))
 
 
 ANALYSES = {PropertyKind.ALWAYS: check_always, PropertyKind.NEVER: check_never,

@@ -151,7 +151,8 @@ class Piece:
     #                              ends the visit before the horizon (None: no such end)
     spans: np.ndarray | None = None
     joined: UnionFlowpipe | None = None   # the flowpipe from the members of a joined start
-    magnitude: float = 0.0       # the largest |x_i| of the visit's sets (before any cut)
+    magnitude: float = 0.0       # the largest |x_i| of the visit's sets (before any cut),
+    #                              or term of their products (ROUNDING_STEPS)
 
     def span(self, k: int) -> tuple[float, float]:
         """The times (s) after the visit's start that set k covers."""
@@ -214,8 +215,9 @@ class HybridFlowpipe:
         return {p.mode for p in self.pieces if p.sets}
 
     def magnitude(self) -> float:
-        """The largest |x_i| over every set of every piece (0 if there is none): the
-        scale of the floating-point rounding in their computation."""
+        """The largest |x_i| over every set of every piece, or term of their products
+        (0 if there is none): the scale of the floating-point rounding in their
+        computation."""
         return max((piece.magnitude for piece in self.pieces), default=0.0)
 
     def rounding(self, n: int, step: float, horizon: float) -> float:
@@ -225,10 +227,11 @@ class HybridFlowpipe:
 
 ROUNDING_STEPS = 4.0
 """The allowance for the floating-point rounding of the sets, per unit of ||a||_1 of a
-row a.x <= b, is ROUNDING_STEPS (K + P)(n + 2) u max |x_i|: K steps of the horizon and
-P visits, each a product by a matrix of n columns (|fl(M x) - M x| <= gamma_(n+1) |M|
-|x|, Higham 2002, 3.5), u the unit roundoff, over the largest state reached; the factor
-4 for the matrix exponential and the sums. An estimate from the standard error bounds,
+row a.x <= b, is ROUNDING_STEPS (K + P)(n + 2) u m: K steps of the horizon and P
+visits, each a product by a matrix of n columns (|fl(M x) - M x| <= gamma_(n+1) |M|
+|x|, Higham 2002, 3.5), u the unit roundoff, and m the largest state or term of a
+product (|Phi| |x| of the steps, |M| |x| + |c| of the resets) so far; the factor 4 for
+the matrix exponential and the sums. An estimate from the standard error bounds,
 not an interval enclosure (docs/reachability.md 2). The search widens every invariant
 and guard row that it cuts by it; the checks take it off every margin."""
 
@@ -249,6 +252,11 @@ def _magnitude(sets: list[Zonotope]) -> float:
         G = np.abs(np.array([z.G for z in group])).sum(axis=2)
         top = max(top, float((c + G).max(initial=0.0)))
     return top
+
+
+def _extent(sets: list[Zonotope]) -> np.ndarray:
+    """The largest |x_i| over the zonotopes, per component."""
+    return np.max([np.abs(z.c) + np.abs(z.G).sum(axis=1) for z in sets], axis=0)
 
 
 def _widened(rows: tuple[np.ndarray, np.ndarray], rounding: float
@@ -540,7 +548,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
         sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
-        size = max(size, _magnitude(sets))
+        # the products' terms: |Phi| |x| may exceed |x| (a non-normal Phi)
+        gain = max(1.0, max(float(np.abs(d.Phi).sum(axis=1).max()) for d, _count in parts))
+        size = max(size, gain * _magnitude(sets))
         blur = rounding_allowance(max(seen, size), n, products)
         invariant = _widened(_rows(mode.invariant, n), blur)
         kept: list[Zonotope] = []
@@ -558,7 +568,6 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
                 [block for group, M, c in members for block in reduce_members(group, M, c)],
                 parts)
         end = end if len(kept) == len(sets) else None
-    piece.magnitude = size
     if ended:
         piece.end = end
     out, reason = [], ""
@@ -600,6 +609,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
                 continue
         else:
             after = regions[0]
+        # the reset's terms, |M| |x| + |c|, may exceed every state (x := 1e15 a - 1e15 b)
+        size = max(size, float((np.abs(edge.M) @ _extent(regions)).max(initial=0.0)
+                               + np.abs(np.asarray(edge.c, dtype=float)).max(initial=0.0)))
         after = after.linear_map(edge.M)
         after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
         images = ([(regions, edge.M, np.asarray(edge.c, dtype=float))]
@@ -607,4 +619,5 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         if first <= horizon + _TIME_TOL * max(1.0, horizon):   # a jump at the horizon too
             out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low),
                         images))
+    piece.magnitude = size
     return piece, out, reason

@@ -359,3 +359,40 @@ def test_a_counterexample_may_start_where_the_goal_is_furthest(tmp_path):
     assert "support point" in result.message
     assert result.witness["initial_chain"]["from_state"] == [0.0]
     assert result.witness["initial_state"] == [100.0]
+
+
+NEAR_GUARD = """\
+automaton P {
+  state x;
+  state y;
+  state t;
+  mode m1 { flow { der(x) = 0; der(y) = 0; der(t) = 1; } inv { t <= 1; } }
+  mode goal { flow { der(x) = 0; der(y) = 0; der(t) = 1; } inv { y <= %(bound)s; } }
+  initial m1 { x in point(%(x)s); y in point(0); t in point(0); }
+  edge m1 -> goal when t >= 1 and x >= %(guard)s reset { y := x; };
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property reach_goal on S: eventually P in goal within 2 with { horizon = 2; step = 0.01; };
+"""
+
+
+@pytest.mark.parametrize("x, guard, bound", [
+    ("0.9999999999995", "1", "10"),                  # the guard misses by 5e-13
+    ("1000000000000.5", "0", "1000000000000"),       # the target's invariant by 0.5
+    ("1.5", "1", "10")])                             # both hold: the goal is reached
+def test_an_edge_enabled_within_rounding_is_not_enabled(tmp_path, x, guard, bound):
+    """m1 ends at t = 1 (its clock invariant), where the edge to the goal needs x >= guard
+    and, after y := x, the goal's invariant y <= bound. x is constant: where it misses the
+    guard by 5e-13, or the invariant by 0.5 at 1e12, the run is time-locked at t = 1 and
+    never reaches the goal, so `eventually` is false. The edge was taken as enabled
+    within a slack of 1e-12 relative to the bound, meant for the clock row t >= 1 that
+    the visit's end meets at its bound, and the property was proved (an audit of
+    2026-12-22). Only rows that move with the clock get that slack now."""
+    path = tmp_path / "near.hhv"
+    path.write_text(NEAR_GUARD % {"x": x, "guard": guard, "bound": bound})
+    (result,) = check_file(path)
+    if x == "1.5":
+        assert result.verdict is Verdict.PROVED, result.message
+    else:
+        assert result.verdict is not Verdict.PROVED, result.message

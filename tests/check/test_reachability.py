@@ -311,6 +311,36 @@ def test_the_rounding_of_large_states_is_allowed_for(tmp_path, offset):
     assert row["rounding_allowance"] < 1e-8
 
 
+RESET = """\
+automaton P {
+  state x (a, b, c, t);
+  mode m1 { flow { der(x.a) = 0; der(x.b) = 0; der(x.c) = 0; der(x.t) = 1; } inv { x.t <= 1; } }
+  mode m2 { flow { der(x.a) = 0; der(x.b) = 0; der(x.c) = 0; der(x.t) = 1; } }
+  initial m1 { x in point([1.000000000931322574615478515625; 1; 1000000; 0]); }
+  edge m1 -> m2 when x.t >= 1 reset { x.c := %s * x.a - %s * x.b; };
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property low on S: always P.x.c >= %s with { horizon = 2; step = 0.01; };
+"""
+
+
+@pytest.mark.parametrize("gain, limit, proved", [("1000000000000000", "931322.6", False),
+                                                 ("1", "-1", True)])
+def test_the_rounding_of_a_reset_is_allowed_for(tmp_path, gain, limit, proved):
+    """a = 1 + 2^-30 and b = 1, exact, and c := 1e15 a - 1e15 b at t = 1: exactly
+    1e15 2^-30 = 931322.5746, below 931322.6, but the reset computed in floats gives
+    931322.625, and `c >= 931322.6` was proved with margin 0.025 (an audit of
+    2026-12-22): the allowance scaled with the states (1e6), not with the reset's terms
+    (1e15). With gain 1 (c = 2^-30 >= -1) the allowance is small and the proof stands."""
+    path = tmp_path / "reset.hhv"
+    path.write_text(RESET % (gain, gain, limit))
+    (result,) = check_file(path)
+    assert (result.verdict is Verdict.PROVED) is proved, result.message
+    if not proved:
+        assert "floating-point rounding" in result.message
+
+
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     """The spec's composed flows (``flows``: state name -> expression) evaluated at
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
