@@ -30,6 +30,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from hhv.check.verdict import Result, Verdict
+from hhv.check.witness import WITNESS_TOL
 from hhv.control import lmi
 from hhv.control.hinf import hinf_norm
 from hhv.control.loop import Loop, LoopError, mode_loop
@@ -267,7 +268,9 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
                 strict: bool, horizon: float = 60.0, dt: float = 0.01) -> dict | None:
     """The bang-bang disturbance that maximises a'x(T) from the equilibrium x_e (where
     a'x is ``centre``), simulated exactly for piecewise-constant inputs; a witness if
-    a'x(T) breaks a'x < limit (``strict``) or a'x <= limit."""
+    a'x(T) passes the limit by WITNESS_TOL (relative to max(1, |limit|) and to the size
+    of a'x's terms along the run): a value within that of the limit is no witness,
+    whether the limit is strict or not."""
     A, E = loop.A[np.ix_(keep, keep)], loop.E[keep]
     n, q = A.shape[0], E.shape[1]
     aug = np.zeros((n + q, n + q))
@@ -291,10 +294,14 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
     signs[signs == 0] = 1.0
     inputs = w_center + signs * half
     z = np.zeros(n)
+    terms = 0.0          # the size of a'x's terms: the simulation's rounding scales with it
     for j in range(count):
         z = Phi @ z + Gamma @ (inputs[j] - w_center)
+        terms = max(terms, float(np.abs(a[keep]) @ np.abs(z)))
     value = centre + float(a[keep] @ z)
-    if value < limit or (value == limit and not strict):
+    # past the limit by WITNESS_TOL of the terms, not only of the limit: an audit of
+    # 2026-12-22 had x2 - x1 of states of 3e12 cross 1.0001 in floats, exactly 0.99946
+    if value - limit < WITNESS_TOL * max(1.0, abs(limit), terms):
         return None
     segments = []
     for j in range(count):

@@ -373,3 +373,27 @@ def test_a_mode_that_rounding_puts_on_the_axis_is_not_a_counterexample(tmp_path)
     assert "rounding may have moved" in found["near"].message
     assert found["integrator"].verdict is Verdict.VIOLATED
     assert found["integrator"].witness["mode"] == "z"
+
+
+def test_a_bounded_witness_passes_its_limit_beyond_the_rounding_of_its_terms(tmp_path):
+    """x1' = -x1 + 3e12 w and x2' = -x2 + (3e12 + 1) w from rest: d = x2 - x1 obeys
+    d' = -d + w exactly, so d < 1 for all time. The bang-bang run cancels states of 3e12
+    in floats, and d < 1.0001 was refuted by a run whose computed d was 1.0303, exactly
+    0.99946 (an audit of 2026-12-22). A witness must now pass its limit by 1e-6 of the
+    size of its terms. The same loop at gain 3 keeps its true refutation of d < 0.998."""
+    text = """
+    automaton P {
+      state x (x1, x2);
+      input disturbance w in box(-1, 1);
+      mode m { flow { der(x.x1) = -x.x1 + %s * w; der(x.x2) = -x.x2 + (%s + 1) * w; } }
+      initial m { x in point([0; 0]); }
+    }
+    automaton Q { mode n { } initial n { } }
+    system S = P || Q;
+    property d on S: bounded P.m P.x.x2 - P.x.x1 < %s;
+    """
+    found = results(tmp_path, text % ("3000000000000", "3000000000000", "1.0001"))
+    assert found["d"].verdict is not Verdict.VIOLATED, found["d"].message
+    found = results(tmp_path, text % ("3", "3", "0.998"))
+    assert found["d"].verdict is Verdict.VIOLATED
+    assert found["d"].witness["value"] >= 0.998
