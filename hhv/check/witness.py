@@ -36,6 +36,7 @@ from scipy.linalg import expm
 from scipy.optimize import brentq, linprog, minimize_scalar
 
 from hhv.reach.hybrid import supports
+from hhv.sets.linear import rows_hold_exactly
 
 WITNESS_TOL = 1e-6
 """A simulated value must pass the limit by this much, relative to max(1, |limit|) and
@@ -360,12 +361,10 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
             x, t = sol.y[:, -1], s1
         if j + 1 < len(path):
             edge = edges[j]
-            guard = [(h, b + 1e-9 * max(1.0, abs(b))) for h, b in edge.guard]
-            if any(h @ x > b for h, b in guard):
-                # the sets' windows put the jump early: flow on (same disturbance)
-                # until the guard holds, at most LATE_STEPS steps
-                if edge.exact is None:
-                    return "blocked", None
+            if edge.exact is not None and not _guard_holds(edge.exact, x, at_bound=False):
+                # the sets' windows put the jump early (or at a clock's bound to
+                # rounding): flow on (same disturbance) until the guard holds, at most
+                # LATE_STEPS steps
                 if not segments or np.any(segments[-1][1] != xi):
                     segments.append((t, xi))   # an empty plan (a visit of no time): 0
                 late = _flow(mode, xi, t, t + LATE_STEPS * dt, x,
@@ -942,7 +941,7 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
                 return None               # the invariant does not hold here
             if j + 1 == len(modes):
                 return entries
-            if _guard_holds(jumps[j], x):
+            if _guard_holds(jumps[j], x, at_bound=False):
                 break
             events = [_below(_awaited(jumps[j], x))] + [_crossing(h, c) for h, c in
                                                          zip(mode.H, mode.b)]
@@ -1014,13 +1013,20 @@ def _leaves(mode: PathMode, h: np.ndarray, x: np.ndarray) -> bool:
     return float(h @ f) > 1e-6 * float(np.linalg.norm(h) * np.linalg.norm(f))
 
 
-def _guard_holds(edge, x: np.ndarray) -> bool:
-    """Every row of the edge's guard holds at x (:func:`_slack`)."""
+def _guard_holds(edge, x: np.ndarray, at_bound: bool = True) -> bool:
+    """Every row of the edge's guard holds at x. ``at_bound``: x is where the run met
+    the guard (an event located on it, or a clock's planned instant), so a closed row
+    may pass its bound by rounding (:func:`_slack`); otherwise (a state on entry, or
+    after a reset) every row must hold exactly, in rational arithmetic on the floats:
+    a second audit of 2026-12-22 had x = 1e12 - 0.5 take a guard x >= 1e12 at t = 0
+    within the slack of 1e-12 |b|."""
     if not edge.guard:
         return True
     H = np.array([h for h, _b in edge.guard])
     b = np.array([b for _h, b in edge.guard], dtype=float)
     strict = np.array(edge.rows_strict(), dtype=bool)
+    if not at_bound:
+        return rows_hold_exactly(H, b, strict, x)
     return not _outside(H, _slack(b, strict), strict, x[:, None])[0]
 
 

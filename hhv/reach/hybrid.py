@@ -243,20 +243,20 @@ def rounding_allowance(magnitude: float, n: int, steps: float) -> float:
 
 def _magnitude(sets: list[Zonotope]) -> float:
     """The largest |x_i| over the zonotopes (0 if there are none)."""
-    top = 0.0
+    return float(_extent(sets).max(initial=0.0)) if sets else 0.0
+
+
+def _extent(sets: list[Zonotope]) -> np.ndarray:
+    """The largest |x_i| over the (non-empty list of) zonotopes, per component."""
+    top = np.zeros(sets[0].c.shape[0])
     groups: dict[int, list[Zonotope]] = {}
     for z in sets:
         groups.setdefault(z.G.shape[1], []).append(z)
     for group in groups.values():
         c = np.abs(np.array([z.c for z in group]))
         G = np.abs(np.array([z.G for z in group])).sum(axis=2)
-        top = max(top, float((c + G).max(initial=0.0)))
+        top = np.maximum(top, (c + G).max(axis=0))
     return top
-
-
-def _extent(sets: list[Zonotope]) -> np.ndarray:
-    """The largest |x_i| over the zonotopes, per component."""
-    return np.max([np.abs(z.c) + np.abs(z.G).sum(axis=1) for z in sets], axis=0)
 
 
 def _widened(rows: tuple[np.ndarray, np.ndarray], rounding: float
@@ -549,8 +549,9 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         step = duration / steps
         sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
         # the products' terms: |Phi| |x| may exceed |x| (a non-normal Phi)
-        gain = max(1.0, max(float(np.abs(d.Phi).sum(axis=1).max()) for d, _count in parts))
-        size = max(size, gain * _magnitude(sets))
+        extent = _extent(sets)
+        size = max(size, float(extent.max(initial=0.0)),
+                   max(float((np.abs(d.Phi) @ extent).max(initial=0.0)) for d, _n in parts))
         blur = rounding_allowance(max(seen, size), n, products)
         invariant = _widened(_rows(mode.invariant, n), blur)
         kept: list[Zonotope] = []

@@ -158,14 +158,14 @@ class LinearSystem:
                 and any(y[k] > 0 for k in strict))
 
     def holds_exactly(self, x: np.ndarray) -> bool:
-        """Whether x satisfies every row as floats compute it: the closed rows with no
-        slack, the strict ones strictly, the equalities up to 1e-12 (relative; an LP's
-        point meets them only up to rounding). A point that :meth:`decide` accepts
-        as a boundary point (up to 1e-7) may not: right for keeping a mode, not for a
-        witness (x = 1 does not take a guard x >= 1.00000005: an audit of
-        2026-12-22)."""
-        values = self.A @ x - self.b
-        if np.any(np.where(self.strict, values >= 0.0, values > 0.0)):
+        """Whether the float point x satisfies every row in exact rational arithmetic
+        (:func:`rows_hold_exactly`): the closed rows with no slack, the strict ones
+        strictly, the equalities up to 1e-12 (relative; an LP's point meets them only up
+        to rounding). A point that :meth:`decide` accepts as a boundary point (up to
+        1e-7) may not: right for keeping a mode, not for a witness (x = 1 does not take
+        a guard x >= 1.00000005: an audit of 2026-12-22; nor a = 1 + 2^-30, b = 1 a guard
+        1e15 a - 1e15 b >= 931322.6, which floats evaluate to 931322.625: a second)."""
+        if not rows_hold_exactly(self.A, self.b, self.strict, x):
             return False
         return not self.E.shape[0] or float(np.max(np.abs(self.E @ x - self.f))) <= 1e-12 * max(
             1.0, float(np.max(np.abs(self.f))))
@@ -182,3 +182,16 @@ class LinearSystem:
             return float(np.max(np.abs(self.E @ x - self.f))) <= 1e-7 * max(
                 1.0, float(np.max(np.abs(self.f))))
         return True
+
+
+def rows_hold_exactly(H: np.ndarray, b: np.ndarray, strict: np.ndarray, x: np.ndarray) -> bool:
+    """Whether every row of H x <= b (strict ones <) holds at the float point x, each
+    product and sum in exact rational arithmetic on the floats (no rounding decides)."""
+    H, b, x = np.atleast_2d(H), np.asarray(b, dtype=float), np.asarray(x, dtype=float)
+    point = [Fraction(float(v)) for v in x]
+    for h, bound, open_ in zip(H, b, np.asarray(strict, dtype=bool)):
+        value = sum((Fraction(float(c)) * v for c, v in zip(h, point) if c != 0),
+                    Fraction(0)) - Fraction(float(bound))
+        if value > 0 or (open_ and value == 0):
+            return False
+    return True

@@ -946,3 +946,45 @@ property dual on S: ctl AF not A in m and AG not A in a1;
     assert found["first"].verdict is Verdict.PROVED, found["first"].message
     assert found["second"].verdict is Verdict.PROVED, found["second"].message
     assert found["dual"].verdict is Verdict.VIOLATED, found["dual"].message
+
+
+FLOAT_GUARD = """\
+automaton P {
+  state x (a, b);
+  mode m1 { flow { der(x) = 0; } }
+  mode m2 { flow { der(x) = 0; } }
+  initial m1 { x in point([%s; %s]); }
+  edge m1 -> m2 when %s;
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property reach on S: ctl EF P in m2;
+property avoid on S: ctl AG not P in m2;
+property miss on S: never P in m2 with { horizon = 1; step = 0.01; };
+"""
+
+
+@pytest.mark.parametrize("a, b, guard, reachable", [
+    # 1e15 a - 1e15 b is exactly 931322.57, floats give 931322.625
+    ("1.000000000931322574615478515625", "1",
+     "1000000000000000 * x.a - 1000000000000000 * x.b >= 931322.6", False),
+    # 1e12 - 0.5 is within 1e-12 |b| of the bound 1e12
+    ("999999999999.5", "0", "x.a >= 1000000000000", False),
+    ("1000000000000", "0", "x.a >= 1000000000000", True)])
+def test_a_guard_is_taken_only_where_it_holds_exactly(tmp_path, a, b, guard, reachable):
+    """Constant states and one edge: m2 is reachable only if the guard holds at the
+    initial point. A second audit of 2026-12-22 had EF proved and AG not and never
+    refuted by runs that took a guard that holds in floats only, or within a slack of
+    1e-12 |b| (0.5 at 1e12). A guard at a state that no event located is now decided in
+    exact rational arithmetic; where it holds, the witnesses stand."""
+    path = tmp_path / "guard.hhv"
+    path.write_text(FLOAT_GUARD % (a, b, guard))
+    found = {r.property: r for r in check_file(path)}
+    if reachable:
+        assert found["reach"].verdict is Verdict.PROVED
+        assert found["avoid"].verdict is Verdict.VIOLATED
+        assert found["miss"].verdict is Verdict.VIOLATED
+    else:
+        assert found["reach"].verdict is not Verdict.PROVED, found["reach"].message
+        for name in ("avoid", "miss"):
+            assert found[name].verdict is not Verdict.VIOLATED, found[name].message
