@@ -384,7 +384,8 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
 def _passes(sol, row: Row, grid: np.ndarray, Y: np.ndarray) -> float | None:
     """The first instant where a simulated piece passes the row's limit (by WITNESS_TOL,
     relative to the largest of 1, |limit| and |a| |x| over the piece, since the
-    simulation's error scales with the states), on its dense output; None if it does not. On the dense grid of
+    simulation's error scales with the states), on its dense output; None if it does
+    not. On the dense grid of
     :func:`_dense` (``grid``, the states there ``Y``), and at the peaks between its
     samples before the first sample past the limit (:func:`_candidates`,
     :func:`_peak`): a row may pass its limit and come back within a solver step,
