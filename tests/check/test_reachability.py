@@ -341,6 +341,42 @@ def test_the_rounding_of_a_reset_is_allowed_for(tmp_path, gain, limit, proved):
         assert "floating-point rounding" in result.message
 
 
+NON_NORMAL_RESETS = """\
+automaton A {
+  state x (c0,c1,c2,c3,c4,c5,c6);
+  state t;
+  mode m { flow { der(x) = 0; der(t) = 1; } inv { t <= 1; } }
+  initial m { x in point([1; -1; 1; 0; 0; 0; 0]); t in point(0); }
+  edge m -> m when t >= 1 reset { x := [5.02592563629150390625, 4, 0, 0, 0, 0, 0; -4, 1.02592563629150390625, 4, 0, 0, 0, 0; 0, 0, 1.02592563629150390625, 4, 0, 0, 0; 0, 0, 0, 1.02592563629150390625, 4, 0, 0; 0, 0, 0, 0, 1.02592563629150390625, 4, 0; 0, 0, 0, 0, 0, 1.02592563629150390625, 4; -4, -4, 0, 4, 4, 0, -2.97407436370849609375] * x; t := 0; };
+}
+automaton C {
+  state k;
+  mode r { flow { der(k) = 1; } }
+  initial r { k in point(0); }
+}
+system S = A || C;
+property p on S: always A.x.c0 <= 1.8962562906842108656491063811699859797954559326171875 with { horizon = 25.5; step = 0.5; };
+"""
+
+
+@pytest.mark.xfail(strict=True, reason="open: the rounding allowance does not count the "
+                   "amplification of rounding by non-normal resets over many jumps")
+def test_rounding_amplified_by_non_normal_resets_is_allowed_for(tmp_path):
+    """x := M x at every second, 25 times, with M = T J T^-1 (J a Jordan-type block at
+    lambda = 1.02592563629150390625, every literal an exact double) from x0 = T e1, an
+    eigenvector: exactly x_j = lambda^j x0, and c0 reaches lambda^25 = 1.8962563907,
+    1e-7 above the limit (exact rational iteration, a third audit of 2026-12-22). But
+    ||M^25|| = 4.5e9 amplifies the rounding of the early products, the sets' bound comes
+    out 1.44e-7 below the truth, 75 times the allowance (which counts the states' size,
+    not the growth), and the property is proved. A bound on that growth that does not
+    compound over the mission's visits (G^13 of the per-visit ||Phi^j||, 1e26, did)
+    is still to be built; until then this test records the false proof."""
+    path = tmp_path / "resets.hhv"
+    path.write_text(NON_NORMAL_RESETS)
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.PROVED
+
+
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     """The spec's composed flows (``flows``: state name -> expression) evaluated at
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
