@@ -821,7 +821,7 @@ def check_always(model: Model, prop: Property) -> Result:
             continue
         margin = row.limit - float(bound)
         piece, k = at
-        allowance = max(1e-9 * max(1.0, abs(row.limit)), rounding * np.abs(row.a).sum())
+        allowance = float(_slack_of(row.a, np.float64(row.limit), 1e-9, rounding))
         entry = {"constraint": row.text, "bound": float(bound), "limit": row.limit,
                  "margin": margin, "mode": piece.mode, "time_s": list(piece.window(k)),
                  "time_in_mode_s": list(piece.span(k)), "rounding_allowance": allowance}
@@ -1368,11 +1368,7 @@ def _meets(flowpipe, region: _Region, horizon: float, rounding: float):
     solver's tolerances never decide it). Its excess is the separation. A separation
     within the rounding allowance of its row (``rounding`` per unit of its 1-norm,
     :meth:`HybridFlowpipe.rounding`) does not count."""
-    def allowance(H: np.ndarray, b) -> np.ndarray:
-        return np.maximum(SEPARATION_TOL * np.maximum(1.0, np.abs(b)),
-                          rounding * np.abs(H).sum(axis=-1))
-
-    tol = allowance(region.H, region.b)
+    tol = _slack_of(region.H, region.b, SEPARATION_TOL, rounding)
     meetings, closest, programs = [], None, 0
     for piece in flowpipe.pieces:
         if (region.modes is not None and piece.mode not in region.modes) or not piece.sets:
@@ -1404,7 +1400,8 @@ def _meets(flowpipe, region: _Region, horizon: float, rounding: float):
                         y = y / y.sum()
                         h, beta = y @ region.H, float(y @ region.b)
                         separation = float(h @ z.c - np.abs(h @ z.G).sum()) - beta
-                        least_gap = float(allowance(h, beta))
+                        least_gap = float(_slack_of(h, np.float64(beta), SEPARATION_TOL,
+                                                    rounding))
                 if not separation > least_gap:
                     meetings.append((piece, int(j)))
                     break
@@ -1691,9 +1688,8 @@ def _liveness(model: Model, prop: Property, linear: _Linearised, product, region
         bad = _time_lock_row(linear, mode, mode_of, piece.sets, piece.end, rounding)
         if bad:
             return bad
-        flow = linear.flow(mode)
         if not any(_enabled_everywhere(_exact_edge(linear, e), mode_of(e.target),
-                                       piece.end, (flow[0], flow[1]), rounding)
+                                       piece.end, linear.flow(mode)[:2], rounding)
                    for e in product.edges
                    if e.source == mode and not _needs_environment(linear, e)):
             return (f"where a clock ends the visit to {piece.mode}, no edge that the "
@@ -1790,9 +1786,12 @@ def _enabled_everywhere(edge: LinearEdge | None, target: PathMode, region: Zonot
         top = supports(h[None, :], [region])[0, 0]
         clock = (not np.any(h @ A) and not np.any(h @ U.G) and float(h @ U.c) != 0
                  and not np.any(h @ region.G))
-        slack = (ROUNDING * max(1.0, abs(b)) if clock and not strict
-                 else -float(_slack_of(h, np.float64(b), 0.0, rounding)))
-        if (top >= b + min(slack, 0.0)) if strict else (top > b + slack):
+        if clock and not strict:
+            holds = top <= b + ROUNDING * max(1.0, abs(b))
+        else:
+            tight = float(_slack_of(h, np.float64(b), 0.0, rounding))
+            holds = top < b - tight if strict else top <= b - tight
+        if not holds:
             return False
     image = region.linear_map(edge.M)
     image = Zonotope(image.c + edge.c, image.G)
