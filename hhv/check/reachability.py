@@ -904,6 +904,14 @@ def check_always(model: Model, prop: Property) -> Result:
                        f"computation ({entry['rounding_allowance']:.3g}: "
                        f"{_rounding_text(guide)}); "
                        f"{_no_witness(prop, search, varies)}", None, certificate)
+    if -entry["margin"] <= entry["rounding_allowance"]:
+        return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
+                       f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}, "
+                       f"less than the allowance for the floating-point rounding of their "
+                       f"computation ({entry['rounding_allowance']:.3g}: "
+                       f"{_rounding_text(guide)}), whose rounding the sets also carry; "
+                       f"states measured from an offset near their values would round "
+                       f"less; {_no_witness(prop, search, varies)}", None, certificate)
     return _result(model, prop, Verdict.UNKNOWN, start, f"{text}: the reachable sets "
                    f"reach {-entry['margin']:+.4g} beyond the limit{_place(entry)}; a smaller "
                    f"step may help; {_no_witness(prop, search, varies)}", None,

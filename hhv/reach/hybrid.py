@@ -36,9 +36,10 @@ each initial (mode, set), :func:`reach_hybrid` computes the zonotope flowpipe of
   motion by a chord and a hull, which the next visit inherits through its joined
   start (on the Fig. 10 mission, |b1| in Emergency from 1.10 to 0.43 rad, small-angle
   model, docs/reachability.md 3);
-* widens every invariant and guard row where it cuts a set by the allowance for the
-  floating-point rounding of the sets so far (ROUNDING_STEPS; the clock rows' times
-  stay exact), so that rounding never cuts a state of a mode or hides a jump.
+* carries the floating-point rounding of each step and reset in the sets, as one more
+  input (:mod:`hhv.reach.rounding`), and widens every invariant and guard row where it
+  cuts a set by the allowance for the rounding of the sets so far (the clock rows'
+  times stay exact), so that rounding never cuts a state of a mode or hides a jump.
 
 Pending starts in the same mode are joined (interval hull, union of start
 windows) before the mode is computed, and modes are taken in the topological
@@ -69,7 +70,9 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from hhv.reach.linear import UnionFlowpipe, reach_zonotope, reduce_members, spectral_radius
+from hhv.reach.linear import (UnionFlowpipe, flow_step, reach_zonotope, reduce_members,
+                              spectral_radius)
+from hhv.reach.rounding import product_error, rounding_allowance
 from hhv.sets import Box, ConvexSet, Zonotope, intersect_each, to_zonotope
 from hhv.sets.basic import CUT_BATCH
 
@@ -152,7 +155,9 @@ class Piece:
     spans: np.ndarray | None = None
     joined: UnionFlowpipe | None = None   # the flowpipe from the members of a joined start
     magnitude: float = 0.0       # the largest |x_i| of the visit's sets (before any cut),
-    #                              or term of their products (ROUNDING_STEPS)
+    #                              or term of their products (hhv.reach.rounding)
+    extent: np.ndarray | None = None   # per component, the bound of |x_i| whose products'
+    #                                    rounding the visit's flowpipe carries
 
     def span(self, k: int) -> tuple[float, float]:
         """The times (s) after the visit's start that set k covers."""
@@ -221,24 +226,9 @@ class HybridFlowpipe:
         return max((piece.magnitude for piece in self.pieces), default=0.0)
 
     def rounding(self, n: int, step: float, horizon: float) -> float:
-        """The rounding allowance of these sets per unit of ||a||_1 (ROUNDING_STEPS)."""
+        """The rounding allowance of these sets per unit of ||a||_1
+        (:func:`hhv.reach.rounding.rounding_allowance`)."""
         return rounding_allowance(self.magnitude(), n, horizon / step + len(self.pieces))
-
-
-ROUNDING_STEPS = 4.0
-"""The allowance for the floating-point rounding of the sets, per unit of ||a||_1 of a
-row a.x <= b, is ROUNDING_STEPS (K + P)(n + 2) u m: K steps of the horizon and P
-visits, each a product by a matrix of n columns (|fl(M x) - M x| <= gamma_(n+1) |M|
-|x|, Higham 2002, 3.5), u the unit roundoff, and m the largest state or term of a
-product (|Phi| |x| of the steps, |M| |x| + |c| of the resets) so far; the factor 4 for
-the matrix exponential and the sums. An estimate from the standard error bounds,
-not an interval enclosure (docs/reachability.md 2). The search widens every invariant
-and guard row that it cuts by it; the checks take it off every margin."""
-
-
-def rounding_allowance(magnitude: float, n: int, steps: float) -> float:
-    """ROUNDING_STEPS's allowance for ``steps`` products over states up to ``magnitude``."""
-    return ROUNDING_STEPS * steps * (n + 2) * np.finfo(float).eps / 2 * magnitude
 
 
 def _magnitude(sets: list[Zonotope]) -> float:
@@ -256,6 +246,23 @@ def _extent(sets: list[Zonotope]) -> np.ndarray:
         c = np.abs(np.array([z.c for z in group]))
         G = np.abs(np.array([z.G for z in group])).sum(axis=2)
         top = np.maximum(top, (c + G).max(axis=0))
+    return top
+
+
+def _expected_extent(A: np.ndarray, U: Zonotope, start: Zonotope, step: float,
+                     steps: int) -> np.ndarray:
+    """Per component, the largest |x_i| at the ends of the steps over the start's centre's
+    path, its radius mapped (|Phi^k| r_0) and the input's (sum_j |Phi^j| step r_U): a
+    guess at the extent of a visit's sets, the discretisation's error left out (the
+    rounding they carry is checked against their own extent)."""
+    Phi, drift = flow_step(A, U.c, step)
+    r0, rU = np.abs(start.G).sum(axis=1), step * np.abs(U.G).sum(axis=1)
+    x, power, inputs = start.c, np.eye(A.shape[0]), np.zeros(A.shape[0])
+    top = np.abs(x) + r0
+    for _ in range(steps):
+        inputs = inputs + np.abs(power) @ rU
+        x, power = Phi @ x + drift, Phi @ power
+        top = np.maximum(top, np.abs(x) + np.abs(power) @ r0 + inputs)
     return top
 
 
@@ -443,8 +450,9 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
     rank = _order(modes, edges)
     result = HybridFlowpipe()
     magnitude = 0.0      # the largest |x_i| of the sets so far, for the rounding allowance
+    extent = None        # per component, the extents whose rounding the flowpipes carry
     pending: list[tuple] = [
-        (name, to_zonotope(region) or region, 0.0, 0.0, 0, None, None)
+        (name, to_zonotope(region) or region, 0.0, 0.0, 0, None, None, None)
         for name, region in initial]
     while pending:
         name = min(pending, key=lambda p: (rank[p[0]], p[2]))[0]
@@ -453,17 +461,22 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
         start = (joined[0][1] if len(joined) == 1
                  else to_zonotope(_hull([p[1] for p in joined])))
         members = (joined[0][6] if len(joined) == 1 else
-                   [m for p in joined for m in (p[6] or [([p[1]], None, None)])])
+                   [m for p in joined for m in (p[6] or [([p[1]], None, None, p[7])])])
+        boxes = [p[7] for p in joined if p[7] is not None]
         low, high = min(p[2] for p in joined), max(p[3] for p in joined)
         jumps = max(p[4] for p in joined)
         piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
                                           delta, (order, input_order),
                                           [e for e in edges if e.source == name],
                                           max_jumps, members,
-                                          (magnitude, horizon / delta + len(result.pieces)))
+                                          (magnitude, extent,
+                                           horizon / delta + len(result.pieces)),
+                                          np.max(boxes, axis=0) if boxes else None)
         if piece is None:
             continue
         magnitude = max(magnitude, piece.magnitude)
+        if piece.extent is not None:
+            extent = piece.extent if extent is None else np.maximum(extent, piece.extent)
         piece.origin = min(joined, key=lambda p: p[2])[5]
         result.pieces.append(piece)
         if reason:
@@ -477,28 +490,29 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
 
 
 def _flowpipe(A: np.ndarray, start: Zonotope, U: Zonotope, step: float, steps: int,
-              orders: tuple[float, float]
+              orders: tuple[float, float], extent: np.ndarray | None = None
               ) -> tuple[list[Zonotope], np.ndarray | None, Zonotope, list]:
     """The sets of ``steps`` steps from ``start``, their times in the mode (None: k step
     to (k + 1) step), the time-point set at the end, and the runs of equal steps as
     (discretisation, count); with a lead-in on a stiff step (module docstring).
-    ``orders``: those of the first set and of the input part (ORDER, INPUT_ORDER)."""
+    ``orders``: those of the first set and of the input part (ORDER, INPUT_ORDER);
+    ``extent``: the bound of |x_i| whose products' rounding the steps carry (None: none)."""
     order, input_order = orders
     rho = spectral_radius(np.abs(A))
     if step * rho <= LEAD_STIFF:
         flowpipe = reach_zonotope(A, start, U, step, steps, order=order,
-                                  input_order=input_order)
+                                  input_order=input_order, extent=extent)
         return flowpipe.sets, None, flowpipe.end, [(flowpipe.discretisation, steps)]
     lead = min(steps, max(1, math.ceil(LEAD_TIME_CONSTANTS / (rho * step) - 1e-9)))
     split = math.ceil(step * rho / LEAD_STIFF)
     first = reach_zonotope(A, start, U, step / split, lead * split, order=order,
-                           input_order=input_order)
+                           input_order=input_order, extent=extent)
     spans = np.arange(lead * split + 1) * (step / split)
     parts = [(first.discretisation, lead * split)]
     if lead == steps:
         return first.sets, spans, first.end, parts
     rest = reach_zonotope(A, first.end.reduce(START_ORDER), U, step, steps - lead,
-                          order=order, input_order=input_order)
+                          order=order, input_order=input_order, extent=extent)
     spans = np.concatenate([spans, lead * step + np.arange(1, steps - lead + 1) * step])
     return (first.sets + rest.sets, spans, rest.end,
             parts + [(rest.discretisation, steps - lead)])
@@ -508,16 +522,27 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
            horizon: float, delta: float, orders: tuple[float, float],
            edges: list[LinearEdge],
            max_jumps: int, members: list | None = None,
-           rounding: tuple[float, float] = (0.0, 0.0)):
+           rounding: tuple = (0.0, None, 0.0), box: np.ndarray | None = None):
     """One visit: its piece, the starts it gives in other modes, and a reason if the
     jump bound cut it short. ``members``: the sets whose hull is ``start``, as
-    (sets, M, c) with the reset x := M x + c that maps them (None: none), for the
-    union flowpipe of the piece's bounds (the sets themselves: the source's, not
-    copies, until the target is computed). ``rounding``: the largest |x_i| of the sets
-    before, and the products the allowance counts (the horizon's steps and the visits so
-    far), for the rounding allowance by which every invariant and guard row is widened
-    where it cuts (ROUNDING_STEPS)."""
+    (sets, M, c, box) with the reset x := M x + c that maps them and the box of its
+    rounding (None: none), for the union flowpipe of the piece's bounds (the sets
+    themselves: the source's, not copies, until the target is computed). ``rounding``:
+    the largest |x_i| of the sets before, the extents whose rounding their flowpipes
+    carried (per component; None: none yet), and the products the allowance counts (the
+    horizon's steps and the visits so far), for the rounding allowance by which every
+    invariant and guard row is widened where it cuts and the rounding the steps and
+    resets carry (:mod:`hhv.reach.rounding`). ``box``: the rounding of the resets that
+    gave the start, added to it except on the components of the visit's clock rows
+    (their times are computed from the start's value, to _TIME_TOL)."""
     U = to_zonotope(mode.U)
+    if box is not None:
+        timed = np.zeros(box.shape[0], dtype=bool)
+        for a, _b in list(mode.invariant) + [row for e in edges for row in e.guard]:
+            if _clock(a, mode.A, start, U) is not None:
+                timed |= np.asarray(a) != 0
+        box = np.where(timed, 0.0, box)
+        start = Zonotope(start.c, np.hstack([start.G, np.diag(box)[:, box > 0]]))
     clocks, others = [], []
     for a, b in mode.invariant:
         clock = _clock(a, mode.A, start, U)
@@ -530,7 +555,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         duration = min(duration, t_off)
     ended = duration < horizon - low - _TIME_TOL * max(1.0, horizon)   # by a clock
     n = mode.A.shape[0]
-    seen, products = rounding
+    seen, carried, products = rounding
     size = _magnitude([start])
     blur = rounding_allowance(max(seen, size), n, products)
     start = _cut(start, _widened(_rows([(a, b) for a, b, _ in others], n), blur))
@@ -547,9 +572,21 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     else:
         steps = max(1, int(math.ceil(duration / delta - 1e-9)))
         step = duration / steps
-        sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders)
+        # the rounding carried is that of products over twice the extents expected (or
+        # those so far): where the visit's sets exceed them, it is computed again
+        bound = 2.0 * _expected_extent(mode.A, U, start, step, steps)
+        if carried is not None:
+            bound = np.maximum(bound, carried)
+        moving = np.any(mode.A, axis=1)
+        while True:
+            sets, spans, end, parts = _flowpipe(mode.A, start, U, step, steps, orders,
+                                                bound)
+            extent = _extent(sets)
+            if all(np.all(product_error(d.Phi, extent)[moving] <= d.carried[moving])
+                   for d, _n in parts):
+                break
+            bound = np.maximum(bound, 2.0 * extent)
         # the products' terms: |Phi| |x| may exceed |x| (a non-normal Phi)
-        extent = _extent(sets)
         size = max(size, float(extent.max(initial=0.0)),
                    max(float((np.abs(d.Phi) @ extent).max(initial=0.0)) for d, _n in parts))
         blur = rounding_allowance(max(seen, size), n, products)
@@ -563,11 +600,13 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
                 contact = len(kept)
             kept.append(cut)
         piece = Piece(mode.name, kept, step, low, high, jumps, contact,
-                      spans=None if spans is None else spans[:len(kept) + 1])
+                      spans=None if spans is None else spans[:len(kept) + 1], extent=bound)
         if members is not None:
+            boxes = [box for _group, _M, _c, box in members if box is not None]
             piece.joined = UnionFlowpipe(
-                [block for group, M, c in members for block in reduce_members(group, M, c)],
-                parts)
+                [block for group, M, c, _box in members
+                 for block in reduce_members(group, M, c)],
+                parts, np.max(boxes, axis=0) if boxes else None)
         end = end if len(kept) == len(sets) else None
     if ended:
         piece.end = end
@@ -611,14 +650,16 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         else:
             after = regions[0]
         # the reset's terms, |M| |x| + |c|, may exceed every state (x := 1e15 a - 1e15 b)
-        size = max(size, float((np.abs(edge.M) @ _extent(regions)).max(initial=0.0)
-                               + np.abs(np.asarray(edge.c, dtype=float)).max(initial=0.0)))
+        c = np.asarray(edge.c, dtype=float)
+        reached = _extent(regions)
+        size = max(size, float((np.abs(edge.M) @ reached).max(initial=0.0)
+                               + np.abs(c).max(initial=0.0)))
         after = after.linear_map(edge.M)
-        after = Zonotope(after.c + np.asarray(edge.c, dtype=float), after.G)
-        images = ([(regions, edge.M, np.asarray(edge.c, dtype=float))]
-                  if len(regions) > 1 else None)
+        after = Zonotope(after.c + c, after.G)
+        rounded = product_error(edge.M, reached, c)    # carried from the target's start
+        images = [(regions, edge.M, c, rounded)] if len(regions) > 1 else None
         if first <= horizon + _TIME_TOL * max(1.0, horizon):   # a jump at the horizon too
             out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low),
-                        images))
+                        images, rounded))
     piece.magnitude = size
     return piece, out, reason

@@ -35,17 +35,19 @@ The convex hull of Omega_0 is enclosed as in Girard 2005 (zonotopes: only the
 combinations of x with its own image are needed) or evaluated exactly (support
 functions: the larger of the two sets' values). Rounding errors of the matrix
 exponential and of the products (relative ~1e-15 per step) are not enclosed by
-interval arithmetic.
+interval arithmetic; :func:`reach_zonotope` can carry an estimate of them as one more
+input (``extent``, :mod:`hhv.reach.rounding`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.linalg import expm, matrix_balance
 
+from hhv.reach.rounding import product_error
 from hhv.sets import Box, ConvexSet, Point, Zonotope, to_zonotope
 from hhv.sets.basic import girard_generators
 
@@ -104,12 +106,17 @@ class Discretisation:
     first: np.ndarray
     step: np.ndarray
     inputs: Zonotope | None = None
+    carried: np.ndarray | None = None   # the box of each step's rounding, carried as an
+    #                                     input (hhv.reach.rounding; None: not carried)
 
     def input_supports(self, directions: np.ndarray) -> np.ndarray:
-        """rho(l, V - drift) for each row l: the varying input's effect over one step."""
+        """rho(l, V - drift) for each row l: the varying input's effect over one step
+        (and the box of its rounding, if carried)."""
         if self.inputs is not None:
-            return _supports(self.inputs, directions)
-        return self.delta * _supports(self.U0, directions) + np.abs(directions) @ self.step
+            out = _supports(self.inputs, directions)
+        else:
+            out = self.delta * _supports(self.U0, directions) + np.abs(directions) @ self.step
+        return out if self.carried is None else out + np.abs(directions) @ self.carried
 
     @staticmethod
     def of(A: np.ndarray, X0: ConvexSet, U: ConvexSet, delta: float) -> "Discretisation":
@@ -129,7 +136,7 @@ class Discretisation:
         pushed = _largest(X0.linear_map(A).minkowski_sum(Point(centre)).linear_map(A))
         varying, along = _phi2_times(np.abs(A), np.column_stack(
             [_largest(U0.linear_map(A)), pushed]), delta).T
-        Phi, drift = _flow(A, centre, delta)
+        Phi, drift = flow_step(A, centre, delta)
         # Off the chord between x and Phi x, the distance of x(t) is the series
         # sum_{i>=2} delta^i/i! (l^i - l) A^(i-1) (A x + u_c) (l = t/delta): it depends on
         # the vector field at x, not on x itself. Its t^2 term is off by at most
@@ -428,7 +435,7 @@ def _phi2_times(M: np.ndarray, V: np.ndarray, delta: float) -> np.ndarray:
     return out
 
 
-def _flow(A: np.ndarray, u: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+def flow_step(A: np.ndarray, u: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
     """(Phi, Phi1(A, delta) u): the exponential of [[delta A, delta u], [0, 0]], u scaled
     to a largest entry of 1 (Van Loan)."""
     n = A.shape[0]
@@ -611,7 +618,8 @@ def _first_hull(X: Zonotope, Phi: np.ndarray, V: Zonotope) -> Zonotope:
 
 def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
                    order: float = 20.0, keep_sets: bool = True,
-                   input_order: float | None = None) -> Flowpipe:
+                   input_order: float | None = None,
+                   extent: np.ndarray | None = None) -> Flowpipe:
     """The GLGM06 wrapping-free zonotope flowpipe.
 
     ``sets[k]`` is the zonotope Phi^k Omega_0' + S_k (for guards, cuts and plots):
@@ -623,16 +631,28 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     that no reduction error enters a bound. ``keep_sets=False`` skips the explicit
     sets (bounds only, little memory). ``end`` is the time-point set Phi^N X0 + S_N,
     which contains x(N delta).
+
+    ``extent``, if given, bounds |x_i| over the states the flowpipe reaches: each step
+    then adds to V the box of its product's rounding, product_error(Phi, extent)
+    (:mod:`hhv.reach.rounding`), so that the later steps carry it. Not on the rows
+    where A is zero (clocks, constants): their flow adds a constant, no product, and a
+    clock's times are taken exactly (:mod:`hhv.reach.hybrid`).
     """
     A = _check(A, X0, U)
     Z0, ZU = to_zonotope(X0), to_zonotope(U)
     if Z0 is None or ZU is None:
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)
+    if extent is not None:
+        carried = product_error(disc.Phi, extent)
+        carried[~np.any(A, axis=1)] = 0.0
+        disc = replace(disc, carried=carried)
     if disc.inputs is not None:
         V = Zonotope(disc.drift, disc.inputs.G)
     else:
         V = Zonotope(disc.drift, np.hstack([delta * ZU.G, np.diag(disc.step)]))
+    if disc.carried is not None and np.any(disc.carried):
+        V = Zonotope(V.c, np.hstack([V.G, np.diag(disc.carried)[:, disc.carried > 0]]))
     hull = _first_hull(Z0, disc.Phi, Zonotope(disc.drift, delta * ZU.G))
     omega0 = Zonotope(hull.c + disc.first_centre, np.hstack([hull.G, np.diag(disc.first)]))
     if not keep_sets:
@@ -746,11 +766,13 @@ class UnionFlowpipe:
     of those states. ``members`` are blocks (centres K x n, generators K x n x m) from
     :func:`reduce_members`. The bounds hold for the trajectories from members that
     lie in the first cover; for them, ``supports(l, k)`` is an upper bound of l.x(t)
-    over set k's time.
+    over set k's time. ``carried``, if given, is a box added to every member: the
+    rounding of the reset that mapped them (:mod:`hhv.reach.rounding`).
     """
 
     def __init__(self, members: list[tuple[np.ndarray, np.ndarray]],
-                 parts: list[tuple[Discretisation, int]]):
+                 parts: list[tuple[Discretisation, int]],
+                 carried: np.ndarray | None = None):
         width = max(G.shape[2] for _c, G in members)
         self.centres = np.vstack([c for c, _G in members])                  # K x n
         self.radii = np.vstack([np.abs(G).sum(axis=2) for _c, G in members])   # K x n
@@ -764,6 +786,7 @@ class UnionFlowpipe:
                 self.G[first:first + G.shape[0], :, :G.shape[2]] = G
                 first += G.shape[0]
         self.parts = parts
+        self.carried = np.zeros(n) if carried is None else carried
         self.first = np.cumsum([0] + [count for _disc, count in self.parts])
         self._cache: dict = {}
         self.flows = [np.eye(n)]     # e^(A T_p): from time 0 to each part's start
@@ -771,10 +794,11 @@ class UnionFlowpipe:
             self.flows.append(np.linalg.matrix_power(disc.Phi, count) @ self.flows[-1])
 
     def _members(self, directions: np.ndarray) -> np.ndarray:
-        """max_i rho(d, Z_i) for each row d. For each row, the member whose interval
-        hull's support is largest gives a lower bound (its own support); a member whose
-        hull's support is at most that bound for every row cannot raise any maximum, and
-        is skipped. The others are evaluated together, in blocks of MEMBER_BATCH."""
+        """max_i rho(d, Z_i) for each row d, plus |d| times the carried box. For each
+        row, the member whose interval hull's support is largest gives a lower bound
+        (its own support); a member whose hull's support is at most that bound for
+        every row cannot raise any maximum, and is skipped. The others are evaluated
+        together, in blocks of MEMBER_BATCH."""
         hulls = directions @ self.centres.T + np.abs(directions) @ self.radii.T   # rows x K
         top = hulls.argmax(axis=1)
         out = (np.einsum("rn,rn->r", directions, self.centres[top])
@@ -785,7 +809,7 @@ class UnionFlowpipe:
             values = (self.centres[chosen] @ directions.T                      # chosen x rows
                       + np.abs(np.matmul(directions, self.G[chosen])).sum(axis=2))
             out = np.maximum(out, values.max(axis=0))
-        return out
+        return out + np.abs(directions) @ self.carried
 
     def _inputs_before(self, part: int, directions: np.ndarray) -> np.ndarray:
         """rho(d, I_part) for each row d: the inputs' effect up to the part's start."""

@@ -288,8 +288,9 @@ def test_the_rounding_of_large_states_is_allowed_for(tmp_path, offset):
     a + b - z = sqrt(2) cos(t + pi/4) reaches sqrt(2) = 1.41421 at t = 7 pi/4, past 1.4138:
     both properties are false. About z = 1e10 the sets' bound came out 1.41329 (the
     rounding of products of states of 1e10, 1e-6 each over 10^4 steps, is not enclosed),
-    and both were proved (an audit of 2026-12-22). The allowance for that rounding,
-    0.67 there, now leaves them unknown and says why. About z = 0 the sets' bound is
+    and both were proved (an audit of 2026-12-22). Now the sets carry that rounding
+    (their bound is 1.73) and the allowance for it is 0.67: both are unknown, and the
+    message says that rounding is why. About z = 0 the sets' bound is
     sound (above sqrt(2)), and the same rows are not proved either; with a limit of
     1.4143, above the truth, they are."""
     path = tmp_path / "offset.hhv"
@@ -300,7 +301,8 @@ def test_the_rounding_of_large_states_is_allowed_for(tmp_path, offset):
             assert found[name].verdict is Verdict.UNKNOWN, found[name].message
             assert "floating-point rounding" in found[name].message
         row, = found["holds"].certificate["constraints"]
-        assert 0 < row["margin"] < row["rounding_allowance"]
+        assert abs(row["margin"]) < row["rounding_allowance"]
+        assert row["bound"] > np.sqrt(2)
         return
     assert found["holds"].verdict is not Verdict.PROVED
     assert found["misses"].verdict is not Verdict.PROVED
@@ -359,18 +361,15 @@ property p on S: always A.x.c0 <= 1.89625629068421086564910638116998597979545593
 """
 
 
-@pytest.mark.xfail(strict=True, reason="open: the rounding allowance does not count the "
-                   "amplification of rounding by non-normal resets over many jumps")
 def test_rounding_amplified_by_non_normal_resets_is_allowed_for(tmp_path):
     """x := M x at every second, 25 times, with M = T J T^-1 (J a Jordan-type block at
     lambda = 1.02592563629150390625, every literal an exact double) from x0 = T e1, an
     eigenvector: exactly x_j = lambda^j x0, and c0 reaches lambda^25 = 1.8962563907,
     1e-7 above the limit (exact rational iteration, a third audit of 2026-12-22). But
-    ||M^25|| = 4.5e9 amplifies the rounding of the early products, the sets' bound comes
+    ||M^25|| = 4.5e9 amplifies the rounding of the early products: the sets' bound came
     out 1.44e-7 below the truth, 75 times the allowance (which counts the states' size,
-    not the growth), and the property is proved. A bound on that growth that does not
-    compound over the mission's visits (G^13 of the per-visit ||Phi^j||, 1e26, did)
-    is still to be built; until then this test records the false proof."""
+    not the growth), and the property was proved. Now each reset's rounding is a box
+    that the later resets map (hhv.reach.rounding)."""
     path = tmp_path / "resets.hhv"
     path.write_text(NON_NORMAL_RESETS)
     (result,) = check_file(path)
