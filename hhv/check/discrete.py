@@ -356,7 +356,7 @@ def _replay(system: System, product: Product, kripke: _Kripke,
     layout = variable_layout(system)
     point, offset, state = decision.point, 0, {}
     for name, dim in layout.items():
-        state[name] = [float(v) for v in point[offset:offset + dim]]
+        state[name] = [float(v) + 0.0 for v in point[offset:offset + dim]]   # no -0.0
         offset += dim
     components = product.components
     steps = [{"time_s": 0.0,

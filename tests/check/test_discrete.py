@@ -988,3 +988,41 @@ def test_a_guard_is_taken_only_where_it_holds_exactly(tmp_path, a, b, guard, rea
         assert found["reach"].verdict is not Verdict.PROVED, found["reach"].message
         for name in ("avoid", "miss"):
             assert found[name].verdict is not Verdict.VIOLATED, found[name].message
+
+
+TWO_EVENTS_AT_ONE_INSTANT = """\
+automaton A {
+  state t;
+  input event ext : {go, stop};
+  mode a0 { flow { der(t) = 1; } }
+  mode a1 { flow { der(t) = 1; } inv { t <= 0; } }
+  mode a2 { flow { der(t) = 1; } }
+  initial a0 { t in point(0); }
+  edge a0 -> a1 on go when t <= 0;
+  edge a1 -> a2 on stop;
+}
+automaton K {
+  state k;
+  mode r { flow { der(k) = 1; } }
+  initial r { k in point(0); }
+}
+system S = A || K;
+property reach on S: ctl EF A in a2;
+property never_there on S: ctl AG not A in a2;
+"""
+
+
+def test_an_open_event_port_may_change_between_the_steps_of_one_instant(tmp_path):
+    """Superdense time (docs/language.md 11): a1 holds at t = 0 only, so a2 is reached
+    only if the environment sends go and then stop at that instant, a value at each
+    step. Both verdicts follow that reading, with the same zero-time run."""
+    path = tmp_path / "two_events.hhv"
+    path.write_text(TWO_EVENTS_AT_ONE_INSTANT)
+    found = {r.property: r for r in check_file(path)}
+    assert found["reach"].verdict is Verdict.PROVED
+    assert found["never_there"].verdict is Verdict.VIOLATED
+    for result in found.values():
+        steps = result.witness["steps"]
+        assert [s["events"] for s in steps] == [["go"], ["stop"]]
+        assert all(s["time_s"] == 0.0 for s in steps)
+        assert result.witness["initial_values"]["A.t"] == [0.0]
