@@ -9,8 +9,10 @@ from the standard error bounds stand for the rounding:
   :func:`product_error`. The later steps and resets map that box like any input, so an
   early error grows as the dynamics make it grow (a non-normal reset applied 25 times,
   ||M^25|| = 4.5e9, turns an error of 1e-16 into one of 1e-7);
-* **allowed**: a margin must exceed :func:`rounding_allowance`, which covers the error
-  of the last products and of the supports themselves, over the largest state.
+* **allowed**: a margin must also exceed :func:`rounding_allowance`, the errors of all
+  the products added up without amplification, over the largest state: it covers what
+  the carried boxes do not (the supports, cuts and hulls computed from the sets, and
+  the guess of the extents), at the price of counting the products twice.
 
 Neither is an interval enclosure: both use the bound |fl(M x) - M x| <= gamma_(n+1)
 |M| |x| (Higham 2002, 3.5) with a factor ROUNDING_STEPS for the matrix exponential and
