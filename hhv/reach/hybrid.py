@@ -533,15 +533,10 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
     horizon's steps and the visits so far), for the rounding allowance by which every
     invariant and guard row is widened where it cuts and the rounding the steps and
     resets carry (:mod:`hhv.reach.rounding`). ``box``: the rounding of the resets that
-    gave the start, added to it except on the components of the visit's clock rows
-    (their times are computed from the start's value, to _TIME_TOL)."""
+    gave the start, added to it (on every component: a clock reset inexactly is uncertain
+    like any state, and its rows are then cut like any row)."""
     U = to_zonotope(mode.U)
-    if box is not None:
-        timed = np.zeros(box.shape[0], dtype=bool)
-        for a, _b in list(mode.invariant) + [row for e in edges for row in e.guard]:
-            if _clock(a, mode.A, start, U) is not None:
-                timed |= np.asarray(a) != 0
-        box = np.where(timed, 0.0, box)
+    if box is not None:      # a clock row with an inexact reset is a clock row no more
         start = Zonotope(start.c, np.hstack([start.G, np.diag(box)[:, box > 0]]))
     clocks, others = [], []
     for a, b in mode.invariant:

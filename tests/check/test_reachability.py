@@ -376,6 +376,52 @@ def test_rounding_amplified_by_non_normal_resets_is_allowed_for(tmp_path):
     assert result.verdict is not Verdict.PROVED
 
 
+CLOCK_ROW_RESETS = {
+    "amplified": """\
+automaton P {
+  state x (a, b, p, q, t);
+  mode m1 { flow { der(x.a) = 0; der(x.b) = 0; der(x.p) = 0; der(x.q) = 0; der(x.t) = 1; } inv { x.t <= 1; } }
+  mode m2 { flow { der(x.a) = 0; der(x.b) = 0; der(x.p) = x.p; der(x.q) = -x.p; der(x.t) = 1; } inv { x.p + x.q <= 10; } }
+  initial m1 { x in point([1.0000000000000015543122344752191565930843353271484375; 1; 0; 0; 0]); }
+  edge m1 -> m2 when x.t >= 1 reset { x.p := 1000000000000000 * x.a - 1000000000000000 * x.b; };
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property p_up on S: always P.x.p <= 5070000 with { horizon = 16; step = 0.05; };
+""",
+    "clock": """\
+automaton P {
+  state x (a, b, y, t);
+  mode m1 { flow { der(x.a) = 0; der(x.b) = 0; der(x.y) = 0; der(x.t) = 1; } inv { x.t <= 1; } }
+  mode m2 { flow { der(x.a) = 0; der(x.b) = 0; der(x.y) = 1000000; der(x.t) = 1; } inv { x.t <= 5; } }
+  initial m1 { x in point([1.0000000000000011102230246251565404236316680908203125; 1; 0; 0]); }
+  edge m1 -> m2 when x.t >= 1 reset { x.t := 1000000000000000 * x.a - 1000000000000000 * x.b; };
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property y_up on S: always P.x.y <= 3880000 with { horizon = 10; step = 0.05; };
+property y_never on S: never P.x.y >= 3880000 with { horizon = 10; step = 0.05; };
+""",
+}
+
+
+@pytest.mark.parametrize("case", ["amplified", "clock"])
+def test_the_rounding_of_a_reset_on_a_clock_rows_components_is_carried(tmp_path, case):
+    """A reset 1e15 a - 1e15 b with a = 1 + k 2^-52 (exact decimals) and b = 1 rounds:
+    exactly 1.5543 (k = 7) and 1.1102 (k = 5), computed 1.5 and 1.125. "amplified": the
+    value goes to p, and der(p) = p, der(q) = -p, with the invariant p + q <= 10 (a
+    clock row: p + q is constant) in the target: p reaches 1.5543 e^15 = 5081073.7, above
+    5070000. "clock": the value goes to the clock t, the target lasts until t = 5 and y
+    grows at 1e6 /s from 0 there: y reaches 1e6 (5 - 1.1102) = 3889777, above 3880000. A
+    fourth audit of 2026-12-22 found both proved: the reset's rounding was not carried on
+    the components of the target's clock rows. Now it is, and the rows are clock rows no
+    more; the verdicts are unknown."""
+    path = tmp_path / "clock_rows.hhv"
+    path.write_text(CLOCK_ROW_RESETS[case])
+    for result in check_file(path):
+        assert result.verdict is not Verdict.PROVED, result.message
+
+
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     """The spec's composed flows (``flows``: state name -> expression) evaluated at
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
