@@ -47,7 +47,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.linalg import expm, matrix_balance
 
-from hhv.reach.rounding import product_error
+from hhv.reach.rounding import exponential_error, product_error
 from hhv.sets import Box, ConvexSet, Point, Zonotope, to_zonotope
 from hhv.sets.basic import girard_generators
 
@@ -633,8 +633,9 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
     which contains x(N delta).
 
     ``extent``, if given, bounds |x_i| over the states the flowpipe reaches: each step
-    then adds to V the box of its product's rounding, product_error(Phi, extent)
-    (:mod:`hhv.reach.rounding`), so that the later steps carry it. Not on the rows
+    then adds to V the box of its rounding, product_error(Phi, extent) plus the measured
+    error of Phi and of the drift times the states (exponential_error,
+    :mod:`hhv.reach.rounding`), so that the later steps carry it. Not on the rows
     where A is zero (clocks, constants): their flow adds a constant, no product, and a
     clock's times are taken exactly (:mod:`hhv.reach.hybrid`).
     """
@@ -644,7 +645,8 @@ def reach_zonotope(A, X0: ConvexSet, U: ConvexSet, delta: float, steps: int,
         raise TypeError("the zonotope algorithm needs a zonotope, box or point for X0 and U")
     disc = Discretisation.of(A, X0, U, delta)
     if extent is not None:
-        carried = product_error(disc.Phi, extent)
+        wrong_Phi, wrong_drift = exponential_error(A, ZU.c, delta, disc.Phi, disc.drift)
+        carried = product_error(disc.Phi, extent) + wrong_Phi @ extent + wrong_drift
         carried[~np.any(A, axis=1)] = 0.0
         disc = replace(disc, carried=carried)
     if disc.inputs is not None:

@@ -6,7 +6,8 @@ from the standard error bounds stand for the rounding:
 
 * **carried**: each step of a flowpipe (x -> Phi x + v) and each reset (x -> M x + c)
   adds to the set, as one more input, a box that bounds the error of that product,
-  :func:`product_error`. The later steps and resets map that box like any input, so an
+  :func:`product_error`, and for a step the error of Phi and of the drift themselves,
+  measured in long double (:func:`exponential_error`). The later steps and resets map that box like any input, so an
   early error grows as the dynamics make it grow (a non-normal reset applied 25 times,
   ||M^25|| = 4.5e9, turns an error of 1e-16 into one of 1e-7);
 * **allowed**: a margin must also exceed :func:`rounding_allowance`, the errors of all
@@ -38,6 +39,42 @@ that it cuts by it; the checks take it off every margin."""
 def rounding_allowance(magnitude: float, n: int, steps: float) -> float:
     """ROUNDING_STEPS's allowance for ``steps`` products over states up to ``magnitude``."""
     return ROUNDING_STEPS * steps * (n + 2) * UNIT_ROUNDOFF * magnitude
+
+
+EXTENDED = np.finfo(np.longdouble).eps < np.finfo(float).eps
+"""Whether numpy's long double is wider than the double (80-bit on x86-64 Linux), so that
+:func:`exponential_error` can measure the exponential's error; where it is not
+(Windows, ARM macOS), that error is taken as zero."""
+
+TAYLOR_TERMS = 24
+"""Terms of the extended-precision Taylor series, after scaling the block to a 1-norm
+below 1/16 (the remainder is below 16^-25 / 25!, far below the long double's 1e-19)."""
+
+
+def exponential_error(A: np.ndarray, u: np.ndarray, delta: float, Phi: np.ndarray,
+                      drift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The errors |Phi - e^(delta A)| (entrywise) and |drift - Phi1(A, delta) u| of a step
+    computed in doubles (scipy's expm of the Van Loan block [[delta A, delta u], [0, 0]]),
+    measured against the same block's exponential in long double: a Taylor series after
+    scaling and squaring, whose own error is some 1e-19 of the double's scale. A
+    measurement, not a bound; zeros where the long double is the double (EXTENDED)."""
+    n = A.shape[0]
+    if not EXTENDED:
+        return np.zeros((n, n)), np.zeros(n)
+    block = np.zeros((n + 1, n + 1), dtype=np.longdouble)
+    block[:n, :n] = np.asarray(A, dtype=np.longdouble) * np.longdouble(delta)
+    block[:n, n] = np.asarray(u, dtype=np.longdouble) * np.longdouble(delta)
+    norm = float(np.abs(block).sum(axis=0).max(initial=0.0))
+    squarings = max(0, int(np.ceil(np.log2(norm))) + 4) if norm > 0 else 0
+    scaled = block / np.longdouble(2.0) ** squarings
+    term = total = np.eye(n + 1, dtype=np.longdouble)
+    for k in range(1, TAYLOR_TERMS + 1):
+        term = term @ scaled / k
+        total = total + term
+    for _ in range(squarings):
+        total = total @ total
+    exact_Phi, exact_drift = total[:n, :n], total[:n, n]
+    return (np.abs(Phi - exact_Phi).astype(float), np.abs(drift - exact_drift).astype(float))
 
 
 def product_error(M: np.ndarray, extent: np.ndarray, c: np.ndarray | None = None

@@ -310,3 +310,36 @@ def test_stiff_steps_stay_sound_and_useful():
         for bound in (reach_support(A, X0, U, delta, 30).bound(direction),
                       reach_zonotope(A, X0, U, delta, 30, keep_sets=False).bound(direction)):
             assert truth - 1e-9 * scale <= bound <= truth + 3 * scale
+
+
+def test_the_carried_rounding_covers_the_exponentials_own_error():
+    """One step from an equilibrium x (A x + u = 0, |x| up to 1e6) of 60 non-normal 3x3
+    matrices (entries up to 375): the error of Phi x + drift, computed in doubles, against
+    the block's exponential in 40-digit mpmath, lies within the box the step carries
+    (reach_zonotope's ``extent``). The box of the products alone was passed 6.3 times over
+    (a fourth audit of 2026-12-22): scipy's expm is not accurate to a product's error on
+    such matrices, so the step measures it (hhv.reach.rounding.exponential_error)."""
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(60):
+        A = np.round(rng.normal(size=(3, 3)) * 4) / 4
+        A[np.triu_indices(3, 1)] *= rng.choice([1, 30, 300])
+        A -= np.eye(3) * rng.choice([0.5, 1, 3])
+        x = rng.normal(size=3) * rng.choice([1, 1e3, 1e6])
+        u = -A @ x
+        delta = float(rng.choice([0.01, 0.1, 0.5]))
+        flowpipe = reach_zonotope(A, Point(x), Point(u), delta, 1, extent=np.abs(x))
+        disc = flowpipe.discretisation
+        with mpmath.workdps(40):
+            mpf = mpmath.mpf
+            block = mpmath.matrix(4, 4)
+            for i in range(3):
+                for j in range(3):
+                    block[i, j] = mpf(A[i, j]) * mpf(delta)
+                block[i, 3] = mpf(u[i]) * mpf(delta)
+            exact = mpmath.expm(block)
+            for i in range(3):
+                error = abs(sum((mpf(disc.Phi[i, j]) - exact[i, j]) * mpf(x[j])
+                                for j in range(3)) + mpf(disc.drift[i]) - exact[i, 3])
+                worst = max(worst, float(error) / disc.carried[i])
+    assert worst <= 1.0
