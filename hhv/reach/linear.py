@@ -437,13 +437,20 @@ def _phi2_times(M: np.ndarray, V: np.ndarray, delta: float) -> np.ndarray:
 
 def flow_step(A: np.ndarray, u: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
     """(Phi, Phi1(A, delta) u): the exponential of [[delta A, delta u], [0, 0]], u scaled
-    to a largest entry of 1 (Van Loan)."""
+    to a largest entry of 1 (Van Loan). On a row where A is zero (a clock, a constant)
+    the rows are exactly e_i and delta u_i: the exponential's scaling and squaring would
+    leave there the rounding of the other rows (2.6e-7 per step on a constant beside a
+    stiff block with inputs of 3e10, a fifth audit of 2026-12-22)."""
     n = A.shape[0]
     scale = float(np.max(np.abs(u), initial=0.0)) or 1.0
     block = np.zeros((n + 1, n + 1))
     block[:n, :n], block[:n, n] = A * delta, u / scale * delta
     exponential = expm(block)
-    return exponential[:n, :n], exponential[:n, n] * scale
+    Phi, drift = exponential[:n, :n], exponential[:n, n] * scale
+    still = ~np.any(A, axis=1)
+    Phi[still] = np.eye(n)[still]
+    drift[still] = delta * np.asarray(u, dtype=float)[still]
+    return Phi, drift
 
 
 CW_ITERATIONS = 50

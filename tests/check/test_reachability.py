@@ -422,6 +422,39 @@ def test_the_rounding_of_a_reset_on_a_clock_rows_components_is_carried(tmp_path,
         assert result.verdict is not Verdict.PROVED, result.message
 
 
+STIFF_EQUILIBRIUM = """\
+automaton P {
+  state x (p, q, z, t, y);
+  mode m1 { flow { der(x.p) = -4096 * x.p - 36864 * x.q - 12288 * x.z + 34359738368;
+                   der(x.q) = -512 * x.q - 1152 * x.z + 536870912;
+                   der(x.z) = 0; der(x.t) = 1; der(x.y) = 0; } inv { x.t <= 2; } }
+  mode m2 { flow { der(x.p) = 0; der(x.q) = 0; der(x.z) = 0; der(x.t) = 1; der(x.y) = 0; } }
+  initial m1 { x in point([-1048576; 1048576; 0; 0; 0]); }
+  edge m1 -> m2 when x.t >= 2;
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property z_low on S: always (P in m2 implies P.x.z <= -0.000001) with { horizon = 3; step = 0.1; };
+property z_never on S: never P in m2 and P.x.z >= -0.000001 with { horizon = 3; step = 0.1; };
+property z_eventually on S: eventually P.x.z <= -0.000001 within 3 with { step = 0.1; };
+property pq_sum on S: always (P in m2 implies P.x.p + P.x.q <= -0.00001) with { horizon = 3; step = 0.1; };
+"""
+
+
+def test_a_constant_beside_a_stiff_block_stays_constant(tmp_path):
+    """(p, q) at the exact equilibrium (-2^20, 2^20) of a stiff flow (inputs of 2^35 and
+    2^29), z constant 0, and a clock that ends m1 at t = 2: exactly p + q = 0 and z = 0
+    throughout. The exponential of the Van Loan block left 2.6e-7 per step on z's row
+    (A's row is zero there, so no rounding was carried), which the stiff row of p turned
+    into 7e-5 on p + q at the jump: `z <= -1e-6` and `p + q <= -1e-5` in m2 were proved,
+    and `never z >= -1e-6` in m2 and `eventually z <= -1e-6` too (a fifth audit of
+    2026-12-22). A row where A is zero is now exactly e_i, delta u_i."""
+    path = tmp_path / "stiff.hhv"
+    path.write_text(STIFF_EQUILIBRIUM)
+    for result in check_file(path):
+        assert result.verdict is not Verdict.PROVED, (result.property, result.message)
+
+
 def _stacked_flow(flows: dict, layout, values: dict, size: int) -> np.ndarray:
     """The spec's composed flows (``flows``: state name -> expression) evaluated at
     ``values`` and stacked in the order of ``layout`` ((name, dim) pairs)."""
