@@ -367,14 +367,17 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 # LATE_STEPS steps
                 if not segments or np.any(segments[-1][1] != xi):
                     segments.append((t, xi))   # an empty plan (a visit of no time): 0
-                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x,
-                             _below(_awaited(edge.exact, x)))
+                awaited = _awaited(edge.exact, x)
+                late = _flow(mode, xi, t, t + LATE_STEPS * dt, x, _below(awaited))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
                 if _breaks(late, t, late.t[-1], H, slack, strict):
                     return "blocked", None
                 delay += float(late.t_events[0][0]) - t
                 x = late.y_events[0][0]
+                if not _passes_guard(_field(mode.A, mode.U.c + mode.U.G @ xi,
+                                            mode.enclosure), t + delay, x, awaited):
+                    return "blocked", None  # the run only approaches the guard
             if edge.exact is None or not _guard_holds(edge.exact, x):
                 return "blocked", None      # the sets' guard holds, not every condition
             x = edge.M @ x + edge.c
@@ -903,6 +906,9 @@ def _append(cells: list, s0: float, s1: float, xi: np.ndarray) -> None:
 
 PATH_EVENTS = 10_000
 """Events (guards met, invariant bounds reached) a simulated path may take."""
+CROSSING_WINDOW_S = 1.0
+"""How long past a located guard a run's flow is continued to see it pass the guard
+(:func:`_passes_guard`)."""
 DENSE = 10
 """Points per solver step at which a simulated run's rows are checked (:func:`_dense`)."""
 
@@ -944,8 +950,8 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
                 return entries
             if _guard_holds(jumps[j], x, at_bound=False):
                 break
-            events = [_below(_awaited(jumps[j], x))] + [_crossing(h, c) for h, c in
-                                                         zip(mode.H, mode.b)]
+            awaited = _awaited(jumps[j], x)
+            events = [_below(awaited)] + [_crossing(h, c) for h, c in zip(mode.H, mode.b)]
             sol = _flow_events(mode, t, limit_s, x, events)
             if sol is None or sol.status != 1:
                 return None               # no event before the limit: the guard never holds
@@ -956,7 +962,8 @@ def simulate_path(modes: list[PathMode], jumps: list, loops: list[list], x0: np.
             if events_left == 0 or float(sol.t_events[hit][0]) <= t:
                 return None               # no progress (an event at once, or Zeno)
             t, x = float(sol.t_events[hit][0]), sol.y_events[hit][0]
-            if _guard_holds(jumps[j], x):
+            if _guard_holds(jumps[j], x) and _passes_guard(
+                    _field(mode.A, mode.u, mode.enclosure), t, x, awaited):
                 break
             loop = next((e for e in loops[j] if _guard_holds(e, x)), None)
             if loop is None:
@@ -1029,6 +1036,27 @@ def _guard_holds(edge, x: np.ndarray, at_bound: bool = True) -> bool:
     if not at_bound:
         return rows_hold_exactly(H, b, strict, x)
     return not _outside(H, _slack(b, strict), strict, x[:, None])[0]
+
+
+def _passes_guard(field, t: float, x: np.ndarray, awaited: list) -> bool:
+    """Whether the flow ``field`` from x, where an event put the ``awaited`` rows of a
+    guard (h.x <= b) at their bounds, passes each of them by WITNESS_TOL of its size
+    (max(1, |b|, |h| |x|)) within CROSSING_WINDOW_S, the invariant ignored. The exact
+    trajectory is within the simulation's error of the simulated one, on the rows' far
+    side before the event and past them after it, so it meets them too. A run that only
+    approaches a guard does not pass it: x' = a - x with a = 1 - 2^-33 never reaches
+    x >= 1, but the solver's error put x at 1 + 3.9e-9 after 83 s, and an `EF` was proved
+    by that run (a fifth audit of 2026-12-22)."""
+    if not awaited:
+        return True
+    H = np.array([h for h, _b in awaited], dtype=float)
+    b = np.array([b for _h, b in awaited], dtype=float)
+    target = b - WITNESS_TOL * np.maximum(np.maximum(1.0, np.abs(b)), np.abs(H) @ np.abs(x))
+    if np.all(H @ x <= target):
+        return True
+    sol = solve_ivp(lambda _t, y: field(y), (t, t + CROSSING_WINDOW_S), x, method="DOP853",
+                    rtol=1e-10, atol=1e-12, events=[_below(list(zip(H, target)))])
+    return sol.success and sol.t_events[0].size > 0
 
 
 def _awaited(edge, x: np.ndarray) -> list:

@@ -315,3 +315,36 @@ property p on S: always A.x < {limit} with {{ horizon = 10; }};
     result = found["p"]
     assert result.verdict is Verdict.VIOLATED, result.message
     assert result.witness["time_s"] == pytest.approx(np.arcsin(limit + 1e-6), abs=1e-7)
+
+
+APPROACH = """\
+automaton P {
+  state x;
+  state t;
+  mode m1 { flow { der(x) = A - x; der(t) = 1; } }
+  mode m2 { flow { der(x) = 0; der(t) = 1; } }
+  initial m1 { x in point(0); t in point(0); }
+  edge m1 -> m2 when x >= 1;
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property nv on S: never P in m2 with { horizon = 60; step = 0.5; };
+property ag on S: ctl AG not P in m2;
+property ef on S: ctl EF P in m2;
+"""
+
+
+@pytest.mark.parametrize("a", ["0.9999999998835846781730651855", "1"],
+                         ids=["1 - 2^-33", "1"])
+def test_a_run_that_only_approaches_a_guard_does_not_take_it(tmp_path, a):
+    """x' = a - x from 0: x = a (1 - e^-t) < 1 for every t, so m2 is never reached. The
+    solver's error put x at 1 + 3.9e-9 after 83 s (a = 1 - 2^-33) and at 1 - 5.9e-15,
+    within the guard's rounding slack (a = 1): `EF` was proved and `AG not`, and for
+    a = 1 `never`, refuted by those runs (a fifth audit of 2026-12-22). A located guard
+    is now taken only where the flow goes on past it by WITNESS_TOL."""
+    path = tmp_path / "approach.hhv"
+    path.write_text(APPROACH.replace("A - x", f"{a} - x"))
+    found = {r.property: r for r in check_file(path)}
+    assert found["ef"].verdict is not Verdict.PROVED, found["ef"].message
+    for name in ("nv", "ag"):
+        assert found[name].verdict is not Verdict.VIOLATED, found[name].message
