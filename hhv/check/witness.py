@@ -351,7 +351,8 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 if inside.any():
                     t_hit = float(grid[np.argmax(inside)])
             # the run must be one of the model up to the violation, not after it
-            if _breaks(sol, s0, s1 if t_hit is None else t_hit, H, slack, strict):
+            if _breaks(sol, s0, s1 if t_hit is None else t_hit, H, slack, strict) or \
+                    _grazes(sol, s0, s1 if t_hit is None else t_hit, H, b):
                 blocked = True             # not a run of the model: an invariant fails
                 if samples is None:
                     return "blocked", None
@@ -371,7 +372,8 @@ def _run(path, edges, entries, plan, row: Row, x0, dt, samples=None, states=None
                 late = _flow(mode, xi, t, t + LATE_STEPS * dt, x, _below(awaited))
                 if late is None or not late.t_events[0].size:
                     return "blocked", None  # the jump's guard does not hold
-                if _breaks(late, t, late.t[-1], H, slack, strict):
+                if _breaks(late, t, late.t[-1], H, slack, strict) or \
+                        _grazes(late, t, late.t[-1], H, b):
                     return "blocked", None
                 delay += float(late.t_events[0][0]) - t
                 x = late.y_events[0][0]
@@ -469,6 +471,38 @@ def _breaks(sol, t0: float, t1: float, H: np.ndarray, slack: np.ndarray,
         for i in _candidates(values):
             top, _t = _peak(excess, grid, i)
             if top >= 0 if open_ else top > 0:
+                return True
+    return False
+
+
+def _grazes(sol, t0: float, t1: float, H: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the flow ``sol`` comes within WITNESS_TOL of a row's bound (relative to
+    the largest of 1, |b| and |h| |y| over [t0, t1]) other than on its last approach:
+    there the simulated run keeps the row and the exact one, within the solver's error
+    of it, may not. The last approach (the row near its bound from the last time it was
+    clearly inside, to t1) is where a run meets a row at an event, or a plan's cell
+    ends; a row that is near its bound there must be clearly inside before. A fifth
+    audit of 2026-12-22: x = e^(5e-12 t) sin(10 t) first passes x <= 1 + 1e-9 at t =
+    200.59 s, but the solver's run (1.1e-12 of amplitude lost per radian) stays below it
+    to t = 400 s, and `EF`, `never`, `always` and `eventually` were decided by that run."""
+    if not H.shape[0]:
+        return False
+    grid = _dense(sol, t0, t1)
+    Y = sol.sol(grid)
+    terms = np.abs(H) @ np.abs(Y)
+    for h, bound, size in zip(H, b, terms.max(axis=1)):
+        level = bound - WITNESS_TOL * max(1.0, abs(bound), float(size))
+        values = h @ Y - level
+        near = values >= 0
+        last = grid.size if not near[-1] else int(np.flatnonzero(~near)[-1]) + 1 \
+            if np.any(~near) else 0        # the last approach starts after ``last``
+        if np.any(near[:last]):
+            return True
+
+        def excess(t, h=h, level=level):
+            return float(h @ sol.sol(t)) - level
+        for i in _candidates(values[:last]):
+            if _peak(excess, grid[:last], i)[0] >= 0:
                 return True
     return False
 
@@ -1116,7 +1150,8 @@ def _flow_events(mode: PathMode, t0: float, t1: float, x: np.ndarray, events):
         return None
     # an invariant row crossed and recrossed within one solver step has no sign change
     # at the steps; a strict row must hold strictly
-    if _breaks(sol, t0, sol.t[-1], mode.H, _slack(mode.b, mode.strict), mode.strict):
+    if _breaks(sol, t0, sol.t[-1], mode.H, _slack(mode.b, mode.strict), mode.strict) or \
+            _grazes(sol, t0, sol.t[-1], mode.H, mode.b):
         return None
     return sol
 

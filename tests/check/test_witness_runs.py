@@ -348,3 +348,49 @@ def test_a_run_that_only_approaches_a_guard_does_not_take_it(tmp_path, a):
     assert found["ef"].verdict is not Verdict.PROVED, found["ef"].message
     for name in ("nv", "ag"):
         assert found[name].verdict is not Verdict.VIOLATED, found[name].message
+
+
+SPIRAL = """\
+automaton P {
+  state x;
+  state y;
+  state t;
+  mode m1 {
+    flow { der(x) = 0.000000000005 * x + 10 * y; der(y) = -10 * x + 0.000000000005 * y; der(t) = 1; }
+    inv { x <= 1.000000001; }
+  }
+  mode m2 { flow { der(x) = 0; der(y) = 0; der(t) = 1; } }
+  initial m1 { x in point(0); y in point(1); t in point(0); }
+  edge m1 -> m2 when GUARD;
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property ef on S: ctl EF P in m2;
+property ag on S: ctl AG not P in m2;
+property nv on S: never P in m2 with { horizon = 420; step = 0.5; };
+property alw on S: always P.t <= 410 with { horizon = 420; step = 0.5; };
+property ev on S: eventually P in m2 within 420 with { step = 0.5; };
+property alw1 on S: always P in m1 implies P.t <= 300 with { horizon = 420; step = 0.5; };
+"""
+
+
+@pytest.mark.parametrize("guard, true", [
+    ("t >= 400", {"ag", "nv", "alw", "alw1"}),
+    ("x >= 1.000000001", {"ev", "alw1"})], ids=["clock", "forced"])
+def test_a_run_that_keeps_an_invariant_only_within_the_solvers_error_is_no_witness(
+        tmp_path, guard, true):
+    """x = e^(5e-12 t) sin(10 t) first reaches the invariant's bound 1 + 1e-9 at t =
+    200.59 s, rising (exactly: closed form in 50 digits, a fifth audit of 2026-12-22):
+    with the jump at t >= 400 the run is stuck there and m2 is never reached; with the
+    jump at x >= 1 + 1e-9 it must jump then. The solver (rtol 1e-10) loses 1.1e-12 of
+    amplitude per radian and its run stays below the bound to t = 400: `EF` was proved
+    and `AG not`, `never`, `always` refuted (clock), `eventually` and `always` refuted
+    (forced), by that run. The properties named are true, and the `EF` is false: none
+    may get the opposite verdict."""
+    path = tmp_path / "spiral.hhv"
+    path.write_text(SPIRAL.replace("GUARD", guard))
+    found = {r.property: r for r in check_file(path)}
+    for name in true:
+        assert found[name].verdict is not Verdict.VIOLATED, (name, found[name].message)
+    if guard == "t >= 400":
+        assert found["ef"].verdict is not Verdict.PROVED, found["ef"].message
