@@ -380,7 +380,7 @@ property alw1 on S: always P in m1 implies P.t <= 300 with { horizon = 420; step
 def test_a_run_that_keeps_an_invariant_only_within_the_solvers_error_is_no_witness(
         tmp_path, guard, true):
     """x = e^(5e-12 t) sin(10 t) first reaches the invariant's bound 1 + 1e-9 at t =
-    200.59 s, rising (exactly: closed form in 50 digits, a fifth audit of 2026-12-22):
+    200.59 s, rising (exactly: closed form in 50 digits, a sixth audit of 2026-12-22):
     with the jump at t >= 400 the run is stuck there and m2 is never reached; with the
     jump at x >= 1 + 1e-9 it must jump then. The solver (rtol 1e-10) loses 1.1e-12 of
     amplitude per radian and its run stays below the bound to t = 400: `EF` was proved
