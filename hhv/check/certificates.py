@@ -109,15 +109,21 @@ def check_hinf(model: Model, prop: Property) -> Result:
         details["P"] = certificate.matrices["P"].tolist()
     if norm >= gamma:
         frequency, gain = _peak(A, B, C, D)
-        if gain >= gamma:
+        # the gain is a solve of j w I - A: it must pass gamma beyond that solve's error,
+        # 8 n u cond(j w I - A) of it (an audit of 2026-12-22: a nearly singular loop's
+        # gain 8166666.67096 at 0 rad/s in floats, exactly 8166666.66832 < gamma)
+        error = 8 * A.shape[0] * np.finfo(float).eps / 2 * float(
+            np.linalg.cond(1j * frequency * np.eye(A.shape[0]) - A))
+        if np.isfinite(error) and gain >= gamma * (1.0 + error):
             return _result(model, prop, Verdict.VIOLATED, start, method, f"||T||_inf = "
                            f"{norm:.6g} >= {gamma:g}: at {frequency:.6g} rad/s the gain is "
                            f"{gain:.6g}", gamma - gain,
                            {"kind": "frequency", "frequency_rad_s": frequency, "gain": gain},
                            details)
         return _result(model, prop, Verdict.UNKNOWN, start, method, f"the Hamiltonian norm "
-                       f"{norm:.6g} is not below {gamma:g}, but no frequency with gain >= "
-                       "gamma was found", None, None, details)
+                       f"{norm:.6g} is not below {gamma:g}, but no frequency with a gain "
+                       "above gamma beyond the rounding of its computation was found", None,
+                       None, details)
     if not certificate.verified:
         return _result(model, prop, Verdict.UNKNOWN, start, method, f"||T||_inf = {norm:.6g} "
                        f"< {gamma:g} by the Hamiltonian method, but the LMI certificate is "
@@ -207,8 +213,7 @@ def check_bounded(model: Model, prop: Property) -> Result:
             entry.update(verdict="proved", margin=limit - bound)
         else:
             entry.update(verdict="unknown", margin=None)
-            witness = _worst_case(loop, a, keep, half, w_center, x_e, centre, limit,
-                                  strict)
+            witness = _worst_case(loop, a, keep, w_center, x_e, centre, limit, strict)
             if witness is not None:
                 entry.update(verdict="violated", margin=limit - witness["value"])
                 worst = worst or (constraint, witness)
@@ -263,14 +268,17 @@ def _at(a: np.ndarray, x: list) -> float:
         return float(mpmath.fsum(mpmath.mpf(float(c)) * v for c, v in zip(a, x) if c))
 
 
-def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
-                w_center: np.ndarray, x_e: np.ndarray, centre: float, limit: float,
-                strict: bool, horizon: float = 60.0, dt: float = 0.01) -> dict | None:
+def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, w_center: np.ndarray,
+                x_e: np.ndarray, centre: float, limit: float, strict: bool,
+                horizon: float = 60.0, dt: float = 0.01) -> dict | None:
     """The bang-bang disturbance that maximises a'x(T) from the equilibrium x_e (where
-    a'x is ``centre``), simulated exactly for piecewise-constant inputs; a witness if
-    a'x(T) passes the limit by WITNESS_TOL (relative to max(1, |limit|) and to the size
-    of a'x's terms along the run): a value within that of the limit is no witness,
-    whether the limit is strict or not."""
+    a'x is ``centre``, the disturbance at ``w_center``), simulated exactly for
+    piecewise-constant inputs; a witness if a'x(T) passes the limit by WITNESS_TOL
+    (relative to max(1, |limit|) and to the size of a'x's terms along the run): a value
+    within that of the limit is no witness, whether the limit is strict or not. On
+    each interval the disturbance is a support vector of its own set (an ellipsoid's
+    point, not its box's corner: an audit of 2026-12-22 refuted a bound with w = (1, 1)
+    from the unit disk)."""
     A, E = loop.A[np.ix_(keep, keep)], loop.E[keep]
     n, q = A.shape[0], E.shape[1]
     aug = np.zeros((n + q, n + q))
@@ -284,15 +292,14 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
     for k in range(steps):
         g[k] = row @ Gamma
         row = row @ Phi
-    cumulative = np.cumsum(np.abs(g) @ half)
+    best = np.array([_support_input(loop.disturbances, gk) for gk in g])   # steps x q
+    cumulative = np.cumsum(np.einsum("kq,kq->k", g, best - w_center))
     values = centre + cumulative
     crossing = np.flatnonzero(values >= limit if strict else values > limit)
     if crossing.size == 0:
         return None
     count = int(crossing[0]) + 1          # T = count * dt
-    signs = np.sign(g[:count][::-1])      # interval j (from t = j dt) gets sign of g_{count-1-j}
-    signs[signs == 0] = 1.0
-    inputs = w_center + signs * half
+    inputs = best[:count][::-1]           # interval j (from t = j dt) gets g_{count-1-j}'s
     z = np.zeros(n)
     terms = 0.0          # the size of a'x's terms: the simulation's rounding scales with it
     for j in range(count):
@@ -311,6 +318,18 @@ def _worst_case(loop: Loop, a: np.ndarray, keep: np.ndarray, half: np.ndarray,
             "limit": limit, "initial_state": x_e.tolist(),
             "disturbance": [{"from_s": t, "w": w.tolist()} for t, w in segments],
             "note": "piecewise constant; hold each value until the next 'from_s'"}
+
+
+def _support_input(disturbances, g: np.ndarray) -> np.ndarray:
+    """The disturbance that maximises g.w: a support vector of each disturbance's set
+    along its part of g (its centre where that part is zero)."""
+    parts, offset = [], 0
+    for _name, dim, bound in disturbances:
+        d = g[offset:offset + dim]
+        point = bound.support_vector(d) if np.any(d) else bound.center
+        parts.append(np.asarray(point, dtype=float).reshape(dim))
+        offset += dim
+    return np.concatenate(parts)
 
 
 # ---------------------------------------------------------------------------------------

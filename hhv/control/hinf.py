@@ -25,6 +25,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from scipy.linalg import LinAlgError, solve_continuous_are
 
@@ -104,6 +106,11 @@ def design(A, B, E, C, D, gamma: float) -> Design:
     return Design(gamma, F, P, norm)
 
 
+NORM_CEILING = 1e150
+"""Above this level the Hamiltonian test is not taken further (gamma^2 would overflow):
+the norm is reported as infinite."""
+
+
 def hinf_norm(A, B, C, D, tol: float = 1e-8) -> float:
     """||C (sI - A)^-1 B + D||_inf of a Hurwitz A, to relative tolerance ``tol``.
 
@@ -123,6 +130,8 @@ def hinf_norm(A, B, C, D, tol: float = 1e-8) -> float:
     high = max(2 * low, 1e-12)
     while _has_imaginary_eigenvalue(A, B, C, D, high):
         high *= 2.0
+        if high > NORM_CEILING:
+            return math.inf      # numerically unbounded (a nearly singular loop)
     while high - low > tol * high:
         middle = (low + high) / 2
         if _has_imaginary_eigenvalue(A, B, C, D, middle):

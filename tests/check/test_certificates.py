@@ -397,3 +397,60 @@ def test_a_bounded_witness_passes_its_limit_beyond_the_rounding_of_its_terms(tmp
     found = results(tmp_path, text % ("3", "3", "0.998"))
     assert found["d"].verdict is Verdict.VIOLATED
     assert found["d"].witness["value"] >= 0.998
+
+
+DISK = """\
+automaton P {
+  state x;
+  input disturbance d (d1, d2) in SET;
+  mode m { flow { der(x) = -x + d.d1 + d.d2; } }
+  initial m { x in point(0); }
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property b on S: bounded P.m abs(P.x) < LIMIT;
+"""
+
+
+@pytest.mark.parametrize("region, limit", [("ellipsoid([0; 0], eye(2))", "1.7"),
+                                           ("zonotope([0; 0], [0.5, 0.5; 0.5, -0.5])", "1.5")],
+                         ids=["disk", "rotated zonotope"])
+def test_a_bounded_worst_case_stays_in_the_disturbance_set(tmp_path, region, limit):
+    """x' = -x + d1 + d2: sup |x| = sup over the set of |d1 + d2| (sqrt 2 on the unit disk,
+    1 on the zonotope), below the limits. The worst case was built from the set's box
+    (w = (1, 1), outside both sets) and refuted both (an audit of 2026-12-22); it now
+    takes each set's support vector, and no run of the model crosses the limit."""
+    path = tmp_path / "disk.hhv"
+    path.write_text(DISK.replace("SET", region).replace("LIMIT", limit))
+    (result,) = check_file(path)
+    assert result.verdict is not Verdict.VIOLATED, result.message
+
+
+NEARLY_SINGULAR = """\
+automaton P {
+  state x1;
+  state x2;
+  input disturbance d in box(-1, 1);
+  mode m { flow { der(x1) = -0.3 * x1 + 0.7 * x2; der(x2) = 0.9 * x1 - A22 * x2 + d; } }
+  initial m { x1 in point(0); x2 in point(0); }
+}
+automaton Q { mode n { } initial n { } }
+system S = P || Q;
+property h on S: hinf P.m from d to P.x1 below GAMMA;
+"""
+
+
+@pytest.mark.parametrize("a22, gamma", [("2.1000002857142857", "8166666.67"),
+                                        ("2.100000001", "2333334000")],
+                         ids=["rounding", "overflow"])
+def test_a_nearly_singular_loops_hinf_is_not_refuted_by_rounding(tmp_path, a22, gamma):
+    """G(s) = 0.7 / (s^2 + (0.3 + a22) s + det), det = 0.3 a22 - 0.63 nearly 0: the norm is
+    G(0) = 0.7 / det. With a22 = 2.1000002857142857 it is exactly 8166666.66832 (rational
+    arithmetic on the doubles, an audit of 2026-12-22), below gamma, but the solve at 0
+    rad/s gave 8166666.67096 and the property was violated; with a22 = 2.100000001 the
+    Hamiltonian bisection doubled its bound into an OverflowError (an internal error).
+    Neither is violated now, and neither is an error."""
+    path = tmp_path / "singular.hhv"
+    path.write_text(NEARLY_SINGULAR.replace("A22", a22).replace("GAMMA", gamma))
+    (result,) = check_file(path)
+    assert result.verdict is Verdict.UNKNOWN, result.message
