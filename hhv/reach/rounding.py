@@ -57,7 +57,10 @@ def exponential_error(A: np.ndarray, u: np.ndarray, delta: float, Phi: np.ndarra
     computed in doubles (scipy's expm of the Van Loan block [[delta A, delta u], [0, 0]]),
     measured against the same block's exponential in long double: a Taylor series after
     scaling and squaring, whose own error is some 1e-19 of the double's scale. A
-    measurement, not a bound; zeros where the long double is the double (EXTENDED)."""
+    measurement, not a bound; zeros where the long double is the double (EXTENDED).
+    Its cost is that of some 30 long double products of order n + 1, which numpy does
+    without BLAS: 3 ms at n = 28, 14 ms at n = 48, 0.12 s at n = 100 (2026-12-22), once
+    per flowpipe of a visit."""
     n = A.shape[0]
     if not EXTENDED:
         return np.zeros((n, n)), np.zeros(n)
