@@ -1026,3 +1026,37 @@ def test_an_open_event_port_may_change_between_the_steps_of_one_instant(tmp_path
         assert [s["events"] for s in steps] == [["go"], ["stop"]]
         assert all(s["time_s"] == 0.0 for s in steps)
         assert result.witness["initial_values"]["A.t"] == [0.0]
+
+
+VALUE_ACROSS_A_JUMP = """\
+automaton A {
+  state t;
+  input event ext : {go, stop};
+  mode a0 { flow { der(t) = 1; } inv { ext == go; t <= 1; } }
+  mode a1 { flow { der(t) = 1; } inv { ext == stop; } }
+  initial a0 { t in point(0); }
+  edge a0 -> a1 when t >= 1;
+}
+automaton K {
+  state k;
+  mode r { flow { der(k) = 1; } }
+  initial r { k in point(0); }
+}
+system S = A || K;
+property ef on S: ctl EF A in a1;
+property ag on S: ctl AG not A in a1;
+property nv on S: never A in a1 with { horizon = 3; step = 0.1; };
+"""
+
+
+def test_an_open_input_keeps_its_value_across_a_jump(tmp_path):
+    """The jump at t = 1 reads one value of ext: go for a0's invariant before it, stop for
+    a1's after it, so no run takes it (docs/language.md 11: the environment changes an
+    input between moves, not within one; an audit of 2026-12-22 read it the other way).
+    a1 is unreachable, whichever analysis says so."""
+    path = tmp_path / "across.hhv"
+    path.write_text(VALUE_ACROSS_A_JUMP)
+    found = {r.property: r for r in check_file(path)}
+    assert found["ef"].verdict is Verdict.VIOLATED
+    assert found["ag"].verdict is Verdict.PROVED
+    assert found["nv"].verdict is Verdict.PROVED
