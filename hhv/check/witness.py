@@ -494,8 +494,11 @@ def _grazes(sol, t0: float, t1: float, H: np.ndarray, b: np.ndarray) -> bool:
         level = bound - WITNESS_TOL * max(1.0, abs(bound), float(size))
         values = h @ Y - level
         near = values >= 0
-        last = grid.size if not near[-1] else int(np.flatnonzero(~near)[-1]) + 1 \
-            if np.any(~near) else 0        # the last approach starts after ``last``
+        clear = np.flatnonzero(~near)
+        if not near[-1]:
+            last = grid.size               # no last approach
+        else:                              # the last approach starts after ``last``
+            last = int(clear[-1]) + 1 if clear.size else 0
         if np.any(near[:last]):
             return True
 

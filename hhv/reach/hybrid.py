@@ -66,6 +66,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import networkx as nx
 import numpy as np
@@ -426,6 +427,22 @@ def _enclosure(regions: list[Zonotope], normals: list[np.ndarray], rows: list
     return best[1]
 
 
+class _Start(NamedTuple):
+    """A pending start of a visit: the mode, the set, the window of start times (s), the
+    jumps so far, the jump that gave it ((piece, edge, offset), None at time 0), the
+    sets it is the image of ([(sets, M, c, box)], None: itself alone), and the box of
+    its reset's rounding (None: no reset)."""
+
+    mode: str
+    region: ConvexSet
+    low: float
+    high: float
+    jumps: int
+    origin: tuple | None = None
+    images: list | None = None
+    rounded: np.ndarray | None = None
+
+
 def _order(modes: list[LinearMode], edges: list[LinearEdge]) -> dict[str, int]:
     """A topological rank of each mode's strongly connected component."""
     graph = nx.DiGraph()
@@ -451,20 +468,20 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
     result = HybridFlowpipe()
     magnitude = 0.0      # the largest |x_i| of the sets so far, for the rounding allowance
     extent = None        # per component, the extents whose rounding the flowpipes carry
-    pending: list[tuple] = [
-        (name, to_zonotope(region) or region, 0.0, 0.0, 0, None, None, None)
-        for name, region in initial]
+    pending = [_Start(name, to_zonotope(region) or region, 0.0, 0.0, 0)
+               for name, region in initial]
     while pending:
-        name = min(pending, key=lambda p: (rank[p[0]], p[2]))[0]
-        joined = [p for p in pending if p[0] == name]
-        pending = [p for p in pending if p[0] != name]
-        start = (joined[0][1] if len(joined) == 1
-                 else to_zonotope(_hull([p[1] for p in joined])))
-        members = (joined[0][6] if len(joined) == 1 else
-                   [m for p in joined for m in (p[6] or [([p[1]], None, None, p[7])])])
-        boxes = [p[7] for p in joined if p[7] is not None]
-        low, high = min(p[2] for p in joined), max(p[3] for p in joined)
-        jumps = max(p[4] for p in joined)
+        name = min(pending, key=lambda p: (rank[p.mode], p.low)).mode
+        joined = [p for p in pending if p.mode == name]
+        pending = [p for p in pending if p.mode != name]
+        start = (joined[0].region if len(joined) == 1
+                 else to_zonotope(_hull([p.region for p in joined])))
+        members = (joined[0].images if len(joined) == 1 else
+                   [m for p in joined
+                    for m in (p.images or [([p.region], None, None, p.rounded)])])
+        boxes = [p.rounded for p in joined if p.rounded is not None]
+        low, high = min(p.low for p in joined), max(p.high for p in joined)
+        jumps = max(p.jumps for p in joined)
         piece, jumps_out, reason = _visit(by_name[name], start, low, high, jumps, horizon,
                                           delta, (order, input_order),
                                           [e for e in edges if e.source == name],
@@ -477,7 +494,7 @@ def reach_hybrid(modes: list[LinearMode], edges: list[LinearEdge],
         magnitude = max(magnitude, piece.magnitude)
         if piece.extent is not None:
             extent = piece.extent if extent is None else np.maximum(extent, piece.extent)
-        piece.origin = min(joined, key=lambda p: p[2])[5]
+        piece.origin = min(joined, key=lambda p: p.low).origin
         result.pieces.append(piece)
         if reason:
             result.complete, result.reason = False, reason
@@ -654,7 +671,7 @@ def _visit(mode: LinearMode, start: Zonotope, low: float, high: float, jumps: in
         rounded = product_error(edge.M, reached, c)    # carried from the target's start
         images = [(regions, edge.M, c, rounded)] if len(regions) > 1 else None
         if first <= horizon + _TIME_TOL * max(1.0, horizon):   # a jump at the horizon too
-            out.append((edge.target, after, first, last, jumps + 1, (piece, edge, first - low),
-                        images, rounded))
+            out.append(_Start(edge.target, after, first, last, jumps + 1,
+                              (piece, edge, first - low), images, rounded))
     piece.magnitude = size
     return piece, out, reason
