@@ -51,6 +51,8 @@ from hhv.sets import Box, ConvexSet, Ellipsoid, Point, Zonotope
 
 #: Largest number of entries in a matrix built by zeros/ones/eye.
 MAX_ELEMENTS = 1_000_000
+#: Largest number of time steps of a property: its horizon (or `within` bound) over its step.
+MAX_STEPS = 1_000_000
 
 
 class _Fail(Exception):
@@ -940,7 +942,9 @@ class Elaborator:
         if item.within is not None:
             within = self._time(constants, item.within, "the bound of 'within'")
         options: dict[str, float] = {}
+        spans: dict[str, ast.Span] = {}
         for option in item.options:
+            spans[option.name.text] = option.value.span
             if option.name.text not in ("horizon", "step", "falsify"):
                 _fail(Code.BAD_OPTION, f"unknown option '{option.name.text}'", option.name.span,
                       hint="options are: horizon, step, falsify")
@@ -955,6 +959,11 @@ class Elaborator:
             else:
                 options[option.name.text] = self._time(constants, option.value,
                                                        option.name.text)
+        length = options.get("horizon", within)
+        if "step" in options and length is not None and length / options["step"] > MAX_STEPS:
+            _fail(Code.TOO_LARGE, f"{length:g} s in steps of {options['step']:g} s is more "
+                  f"than {MAX_STEPS:,} steps",
+                  spans["step"], hint="take a larger step or a shorter horizon")
         return Property(item.name.text, system.name, PropertyKind(item.kind), predicate,
                         self.module.text_of(item.span), within, options.get("horizon"),
                         options.get("step"), item.span, events, loop, item.linearised,

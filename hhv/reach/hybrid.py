@@ -85,6 +85,11 @@ h rho(|A|) <= LEAD_STIFF (module docstring)."""
 LEAD_TIME_CONSTANTS = 5.0
 """The lead-in lasts at least this many of the fastest time constant 1 / rho(|A|), in
 whole steps."""
+LEAD_SETS = 10_000
+"""At most this many sub-steps in a lead-in: on a flow stiffer than that (delta rho(|A|)
+above 5,000, such as an entry of 1e20 1/s) the sub-steps stay above LEAD_STIFF, which
+costs precision only (every step is an enclosure at any size) and keeps the time and
+memory of a visit bounded."""
 ORDER = 4.0
 """Generators per dimension of a flowpipe's first set Omega_0, reduced once for the
 explicit sets (:func:`hhv.reach.linear.reach_zonotope`). Measured on the Fig. 10
@@ -521,7 +526,7 @@ def _flowpipe(A: np.ndarray, start: Zonotope, U: Zonotope, step: float, steps: i
                                   input_order=input_order, extent=extent)
         return flowpipe.sets, None, flowpipe.end, [(flowpipe.discretisation, steps)]
     lead = min(steps, max(1, math.ceil(LEAD_TIME_CONSTANTS / (rho * step) - 1e-9)))
-    split = math.ceil(step * rho / LEAD_STIFF)
+    split = min(math.ceil(step * rho / LEAD_STIFF), max(1, LEAD_SETS // lead))
     first = reach_zonotope(A, start, U, step / split, lead * split, order=order,
                            input_order=input_order, extent=extent)
     spans = np.arange(lead * split + 1) * (step / split)

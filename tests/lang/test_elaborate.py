@@ -240,3 +240,37 @@ def test_a_matrix_with_no_entries_but_a_huge_side_is_refused(tmp_path):
     with pytest.raises(SpecError) as error:
         _load_text(tmp_path, "const z = zeros(1e20, 0);\n")
     assert error.value.diagnostics[0].code == Code.TOO_LARGE
+
+
+_ONE_STATE = """
+automaton A {
+  state x [m];
+  mode m { flow { der(x) = -1 [1/s] * x; } }
+  initial m { x in box(0, 1); }
+}
+automaton B { mode n { } initial n { } }
+system S = A || B;
+"""
+
+
+@pytest.mark.parametrize("options", ["horizon = 10 [s]; step = 1e-9 [s];",
+                                     "horizon = 1e300 [s]; step = 1e-300 [s];"])
+def test_a_property_of_more_than_a_million_steps_is_refused_at_its_step(tmp_path, options):
+    """horizon / step of 1e10 (a check that would never end) or of 1e600 (an overflow
+    when the steps are counted) is HHV003 at the step's value."""
+    from hhv.errors import Code, SpecError
+
+    text = _ONE_STATE + f"property p on S: always A.x <= 5 [m] with {{ {options} }};\n"
+    with pytest.raises(SpecError) as error:
+        _load_text(tmp_path, text)
+    (diagnostic,) = error.value.diagnostics
+    assert diagnostic.code == Code.TOO_LARGE and "1,000,000 steps" in diagnostic.message
+    line = text.splitlines()[diagnostic.span.line - 1]
+    assert line[diagnostic.span.column - 1:].startswith(options.split("step = ")[1][:4])
+
+
+def test_a_property_of_a_million_steps_loads(tmp_path):
+    text = _ONE_STATE + ("property p on S: eventually A.x <= 0.5 [m] within 1000 [s] "
+                         "with { step = 1 [ms]; };\n")
+    (prop,) = _load_text(tmp_path, text).properties
+    assert prop.within / prop.step == pytest.approx(1e6)

@@ -286,3 +286,20 @@ def test_the_union_flowpipes_largest_member_support_is_the_brute_force_maximum()
     brute = np.array([[float(c @ d + np.abs(d @ G).sum()) for d in D]
                       for block in reduce_members(members) for c, G in zip(*block)]).max(axis=0)
     assert np.allclose(union._members(D), brute, rtol=1e-13, atol=1e-13)
+
+
+def test_a_very_stiff_lead_in_has_at_most_LEAD_SETS_sub_steps():
+    """x' = -1e7 (x - 1) from x = 0 over one step of 0.1 s: delta rho = 1e6 would ask for
+    2e6 sub-steps (minutes and gigabytes); the lead-in stops at LEAD_SETS, whose sets are
+    coarser but still hold the run x(t) = 1 - exp(-1e7 t) over their spans."""
+    from hhv.reach.hybrid import LEAD_SETS, _flowpipe
+
+    A = np.array([[-1e7]])
+    U = Zonotope(np.array([1e7]), np.zeros((1, 0)))
+    start = Zonotope(np.zeros(1), np.zeros((1, 0)))
+    sets, spans, _end, _parts = _flowpipe(A, start, U, 0.1, 1, (4.0, 4.0))
+    assert len(sets) == LEAD_SETS and spans[-1] == pytest.approx(0.1)
+    for z, low, high in zip(sets, spans[:-1], spans[1:]):
+        x = -np.expm1(-1e7 * np.linspace(low, high, 5))
+        assert -z.support_function([-1.0]) - 1e-9 <= x.min() <= x.max() <= \
+            z.support_function([1.0]) + 1e-9, low
