@@ -980,6 +980,9 @@ class Elaborator:
             if mode.text not in component.modes:
                 _fail(Code.UNKNOWN_MODE, f"'{component.name}' has no mode '{mode.text}'",
                       mode.span, _suggest(mode.text, component.modes))
+        if not any(state.dim for state in component.states):
+            _fail(Code.BAD_TEMPORAL, f"'{item.kind}' is about a mode's continuous flow, and "
+                  f"'{component.name}' has no continuous state", decl.component.span)
         constants = ExprBuilder(self.globals, allow_variables=False)
         given: dict[str, np.ndarray] = {}
         for name, value in decl.given:

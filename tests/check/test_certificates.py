@@ -454,3 +454,20 @@ def test_a_nearly_singular_loops_hinf_is_not_refuted_by_rounding(tmp_path, a22, 
     path.write_text(NEARLY_SINGULAR.replace("A22", a22).replace("GAMMA", gamma))
     (result,) = check_file(path)
     assert result.verdict is Verdict.UNKNOWN, result.message
+
+
+@pytest.mark.parametrize("prop", ["stable_switching Q {n}", "hinf Q.n from w to P.x below 5",
+                                  "bounded Q.n P.x <= 5"])
+def test_a_loop_property_of_a_component_without_states_is_an_error(tmp_path, prop):
+    """It crashed (LinAlgError on a 0 x 0 matrix, exit 4) for stable_switching."""
+    from hhv.errors import Code, SpecError
+    from hhv.lang.loader import load
+
+    path = tmp_path / "loop.hhv"
+    automata = SCALAR.split("system S")[0] % {"h": 1, "a": 1, "b": 1}
+    path.write_text(automata + f"system S = P || Q;\nproperty p on S: {prop};\n")
+    with pytest.raises(SpecError) as error:
+        load(path)
+    (diagnostic,) = error.value.diagnostics
+    assert diagnostic.code == Code.BAD_TEMPORAL and "'Q' has no continuous state" in \
+        diagnostic.message
