@@ -10,12 +10,15 @@ import os
 import sys
 import tempfile
 import traceback
+import warnings
 from pathlib import Path
 
 import hhv._blas  # noqa: F401  (first: it sets the BLAS threads before numpy loads)
 from hhv import __version__
 from hhv.check.verdict import EXIT_INTERNAL, EXIT_INVALID
 from hhv.errors import SpecError, UsageError, render
+
+EXIT_INTERRUPTED = 130   # 128 + SIGINT, as shells report a command stopped by Ctrl-C
 
 # Each command imports what it needs when it runs (the checker pulls in most of scipy):
 # `hhv --help` and a usage error answer at once.
@@ -181,6 +184,10 @@ def _check(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if not args.debug:
+        # numpy's and scipy's overflow warnings name library lines; what they mean reaches
+        # the verdict (an unknown that says why), so they are shown with --debug only
+        warnings.simplefilter("ignore", RuntimeWarning)
     try:
         if args.command == "show":
             return _show(args)
@@ -196,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as error:
         sys.stderr.write(f"hhv: error: {error}\n")
         return EXIT_INVALID
+    except KeyboardInterrupt:
+        sys.stderr.write("hhv: interrupted\n")
+        return EXIT_INTERRUPTED
     except Exception as error:  # noqa: BLE001 - the last line of defence
         if args.debug:
             traceback.print_exc()

@@ -307,3 +307,62 @@ def test_help_and_show_do_not_load_the_checker(specs_dir):
     assert "loaded: []" in done.stderr
     from hhv.check import check_paths, collect_spec_files   # the package's names still work
     assert callable(check_paths) and callable(collect_spec_files)
+
+
+EXTREME = """\
+automaton A {
+  state x (p [m], v [m/s]);
+  input disturbance w [m/s^2] in box(-1e160, 1e160);
+  mode m { flow { der(x) = [0, 1; -1, -1] * x + [0; 1] * w; } }
+  mode m2 { flow { der(x) = [0, 1; -1, -1] * 1e-300 * x + [0; 1] * w; } }
+  initial m { x in point([0; 0]); }
+}
+automaton B { mode n { } initial n { } }
+system S = A || B;
+property a on S: always A.x.p <= 5 [m] with { horizon = 2 [s]; step = 0.1 [s]; falsify = 1; };
+property d on S: bounded A.m A.x.p <= 5 [m];
+property h on S: hinf A.m2 from w to A.x.p below 5;
+property s on S: stable_switching A {m, m2};
+"""
+
+
+def test_arithmetic_out_of_the_range_of_doubles_is_unknown_without_warnings(tmp_path):
+    """A disturbance bound of 1e160 (its square overflows) and a flow scaled by 1e-300 made
+    linprog, cvxpy and the Hamiltonian test raise (exit 4, after numpy's warnings, with
+    library source lines, on stderr): each property is `unknown` and says why."""
+    spec = tmp_path / "extreme.hhv"
+    spec.write_text(EXTREME)
+    done = run("check", "-j", "1", "--format", "json", spec)
+    assert done.returncode == 3, done.stderr
+    assert "Warning" not in done.stderr and "Traceback" not in done.stderr
+    results = {r["property"]: r for r in json.loads(done.stdout)["results"]}
+    assert set(results) == {"a", "d", "h", "s"}
+    assert all(r["verdict"] == "unknown" for r in results.values())
+    assert "arithmetic failed" in results["d"]["message"]
+
+
+def test_an_error_that_is_not_arithmetic_still_exits_4(tmp_path, monkeypatch):
+    from hhv.check import runner
+    from hhv.model.property import PropertyKind
+
+    spec = tmp_path / "room.hhv"
+    spec.write_text(JOBS_SPEC)
+
+    def broken(_model, _prop):
+        raise ValueError("a bug of hhv, not of numpy")
+
+    monkeypatch.setitem(runner.ANALYSES, PropertyKind.CTL, broken)
+    with pytest.raises(ValueError, match="a bug of hhv"):
+        runner.check_paths([str(spec)], jobs=1)
+
+
+def test_ctrl_c_ends_with_130_and_no_traceback(monkeypatch, capsys):
+    from hhv import cli
+    from hhv.check import runner
+
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "check_paths", interrupted)
+    assert cli.main(["check", "specs"]) == 130
+    assert capsys.readouterr().err == "hhv: interrupted\n"

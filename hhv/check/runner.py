@@ -10,11 +10,14 @@ import math
 import multiprocessing
 import os
 import pickle
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable
+
+import numpy as np
 
 from hhv.check.certificates import ANALYSES as CERTIFICATE_ANALYSES
 from hhv.check.discrete import ANALYSES as DISCRETE_ANALYSES
@@ -80,8 +83,41 @@ def _load(path: Path, import_root: Path | None) -> Model | Result:
 def _check(model: Model, chosen: list[int]) -> list[Result]:
     """The results of the model's properties ``chosen`` (indices in own_properties)."""
     props = model.own_properties()
-    return [_about(props[i], covering(model, props[i], ANALYSES[props[i].kind](model, props[i])))
+    return [_about(props[i], covering(model, props[i], _analysed(model, props[i])))
             for i in chosen]
+
+
+def _analysed(model: Model, prop: Property) -> Result:
+    """The analysis's result, or `unknown` where its arithmetic failed: numbers out of
+    the range of doubles (an overflow, a matrix that linear algebra rejects, a solver
+    refusing infinite data) are a limit of the analysis, not a verdict."""
+    start = time.perf_counter()
+    try:
+        return ANALYSES[prop.kind](model, prop)
+    except Exception as error:  # noqa: BLE001 - only numerical failures are kept
+        if not _numerical(error):
+            raise
+        return Result(str(model.root), prop.system, prop.name, Verdict.UNKNOWN,
+                      prop.kind.value, time.perf_counter() - start,
+                      f"the analysis's arithmetic failed ({type(error).__name__}: {error}): "
+                      "numbers far from 1 (near 1e150 or 1e-150) leave the range of "
+                      "doubles; rescale the model's units (with moderate numbers, this is a "
+                      "bug of hhv: please report it)")
+
+
+def _numerical(error: Exception) -> bool:
+    """Whether ``error`` is a failure of floating-point arithmetic: an ArithmeticError
+    (overflow, division by zero), numpy's LinAlgError, or a ValueError that numpy,
+    scipy or cvxpy raise on infinite or NaN data."""
+    if isinstance(error, (ArithmeticError, np.linalg.LinAlgError)):
+        return True
+    if not isinstance(error, ValueError) or error.__traceback__ is None:
+        return False
+    frame = error.__traceback__
+    while frame.tb_next is not None:
+        frame = frame.tb_next
+    module = str(frame.tb_frame.f_globals.get("__name__", ""))
+    return module.split(".")[0] in ("numpy", "scipy", "cvxpy")
 
 
 def _about(prop: Property, result: Result) -> Result:
@@ -187,6 +223,9 @@ _LOADED: list = []
 def _receive(loaded: list) -> None:
     global _LOADED
     _LOADED = loaded
+    # Ctrl-C reaches the whole process group: the parent stops the pool, the workers
+    # ignore it (or each would print its own traceback)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class WorkerError(Exception):
