@@ -24,7 +24,7 @@ from hhv.check.discrete import ANALYSES as DISCRETE_ANALYSES
 from hhv.check.reachability import ANALYSES as REACHABILITY_ANALYSES
 from hhv.check.verdict import Report, Result, Verdict
 from hhv.compose.product import analysed_product
-from hhv.errors import SpecError, UsageError
+from hhv.errors import HHVError, SpecError, UsageError
 from hhv.lang.loader import load
 from hhv.model.property import Property, PropertyKind
 from hhv.model.system import Model
@@ -111,7 +111,8 @@ def _numerical(error: Exception) -> bool:
     scipy or cvxpy raise on infinite or NaN data."""
     if isinstance(error, (ArithmeticError, np.linalg.LinAlgError)):
         return True
-    if not isinstance(error, ValueError) or error.__traceback__ is None:
+    if not isinstance(error, ValueError) or isinstance(error, HHVError) or \
+            error.__traceback__ is None:
         return False
     frame = error.__traceback__
     while frame.tb_next is not None:

@@ -47,7 +47,7 @@ from typing import Callable, Iterable
 import networkx as nx
 import numpy as np
 
-from hhv.errors import UsageError
+from hhv.errors import Code, Diagnostic, SpecError, UsageError
 from hhv.model.automaton import (
     Atom,
     DiscreteCondition,
@@ -68,6 +68,8 @@ _COUNT = operator.itemgetter(3)  # the number of disabled edges in a local optio
 
 #: The largest product ``--no-prune`` builds.
 MAX_FULL_PRODUCT = 20_000
+#: The most reachable modes of a (pruned) product: a larger one is HHV003 at the system.
+MAX_PRODUCT_MODES = 500_000
 
 
 @dataclass(frozen=True)
@@ -780,6 +782,10 @@ class Composer:
                     continue
                 edges.append(ProductEdge(mode, target, moves, decision, must))
                 if target not in modes:
+                    if len(modes) == MAX_PRODUCT_MODES:
+                        raise SpecError([Diagnostic(
+                            Code.TOO_LARGE, f"the product of '{self.system.name}' has more "
+                            f"than {MAX_PRODUCT_MODES:,} reachable modes", self.system.span)])
                     modes[target] = None
                     self._pending[target] = self._entries(target, mode, moves)
                     frontier.append(target)

@@ -6,6 +6,7 @@ import itertools
 
 import networkx as nx
 import numpy as np
+import pytest
 
 from hhv.compose.product import (
     Composer,
@@ -346,3 +347,26 @@ def test_collapse_decides_time_locks_per_moved_cluster_as_on_the_whole_product(
             assert found == ["a possible time-lock in (on, s1)"]
     # b0 -> b1 -> b2 needs x2 >= 0; the way back is enabled from every state
     assert found == ["a possible time-lock in (sent, a0, b0)"]
+
+
+def test_a_product_past_MAX_PRODUCT_MODES_is_HHV003_at_the_system(tmp_path, monkeypatch):
+    """Seven cycles of eight modes (2 KB of spec) have 8^7 reachable product modes: the
+    product grew without a limit (1.4 GB after a minute); it stops at the limit."""
+    from hhv.compose import product
+    from hhv.errors import Code, SpecError
+
+    cycles = "".join(
+        f"automaton A{i} {{ " + " ".join(f"mode m{i}_{j} {{ }}" for j in range(8))
+        + f" initial m{i}_0 {{ }} "
+        + " ".join(f"edge m{i}_{j} -> m{i}_{(j + 1) % 8};" for j in range(8))
+        + " }\n" for i in range(7))
+    path = tmp_path / "wide.hhv"
+    path.write_text(cycles + "system S = " + " || ".join(f"A{i}" for i in range(7)) + ";\n")
+    system = load(path).system("S")
+    monkeypatch.setattr(product, "MAX_PRODUCT_MODES", 1000)
+    with pytest.raises(SpecError) as error:
+        compose(system)
+    (diagnostic,) = error.value.diagnostics
+    assert diagnostic.code is Code.TOO_LARGE and "more than 1,000 reachable modes" in \
+        diagnostic.message
+    assert diagnostic.span.line == 8 and diagnostic.span.column == 1
