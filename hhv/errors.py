@@ -127,22 +127,32 @@ def render(diagnostic: Diagnostic, source: str | None = None) -> str:
     return "\n".join(lines)
 
 
+EXCERPT_WIDTH = 200   # characters of a source line shown; a longer one is cut around the span
+
+
 def _excerpt(span: Span, text: str | None) -> list[str]:
-    """The source line of ``span`` and a caret line under it (none if unreadable)."""
+    """The source line of ``span`` and a caret line under it (none if unreadable). Lines
+    are split at newlines only, as the parser counts them (a form feed or U+2028 is not a
+    line break there); a line longer than EXCERPT_WIDTH is cut around the span."""
     if text is None:
         return []
-    source_lines = text.splitlines()
+    source_lines = text.split("\n")
     if not 1 <= span.line <= len(source_lines):
         return []
-    line_text = source_lines[span.line - 1].expandtabs(1)
-    if len(line_text) > 200:
-        line_text = line_text[:200] + " ..."
+    line_text = source_lines[span.line - 1].rstrip("\r").expandtabs(1)
+    column = span.column
+    if len(line_text) > EXCERPT_WIDTH:
+        first = max(0, min(column - 1 - EXCERPT_WIDTH // 2, len(line_text) - EXCERPT_WIDTH))
+        head = "... " if first else ""
+        tail = " ..." if first + EXCERPT_WIDTH < len(line_text) else ""
+        line_text = head + line_text[first:first + EXCERPT_WIDTH] + tail
+        column += len(head) - first
     gutter = f"{span.line:5d} | "
     width = 1
     if span.end_line == span.line and span.end_column > span.column:
         width = span.end_column - span.column
-    width = max(1, min(width, max(1, len(line_text) - span.column + 1)))
-    caret = " " * (span.column - 1) + "^" + "~" * (width - 1)
+    width = max(1, min(width, max(1, len(line_text) - column + 1)))
+    caret = " " * (column - 1) + "^" + "~" * (width - 1)
     return [gutter + line_text, " " * (len(gutter) - 2) + "| " + caret]
 
 

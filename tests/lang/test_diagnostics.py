@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+import hhv.errors
 import hhv.lang.loader
 import hhv.lang.parser
 from hhv.errors import Code, Diagnostic, SpecError
@@ -766,3 +767,34 @@ def test_cli_show_bad_spec_writes_no_output_file(tmp_path):
     _assert_rendered(result.stderr, path)
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.hhv"]
+
+
+def _caret_column(rendered: str) -> tuple[str, int]:
+    """The excerpt line of a rendered diagnostic (after its gutter) and the 1-based
+    column in it that the caret points at."""
+    source, caret = rendered.splitlines()[1:3]
+    start = source.index("| ") + 2
+    return source[start:], caret.index("^") - start + 1
+
+
+@pytest.mark.parametrize("breaker", ["\f", "\v", "\x1c", "\x85", "\u2028", "\u2029"])
+def test_the_excerpt_splits_lines_where_the_parser_does(tmp_path, breaker):
+    """A form feed (whitespace to the grammar) or U+2028 (in a comment) is no line break
+    for the parser's line count; str.splitlines broke there and showed another line."""
+    text = f"const a = 1; // {breaker} x\nconst b = foo;\n"
+    with pytest.raises(SpecError) as error:
+        load(write(tmp_path, "s.hhv", text))
+    (diagnostic,) = error.value.diagnostics
+    source, column = _caret_column(hhv.errors.render(diagnostic))
+    assert source == "const b = foo;" and source[column - 1:].startswith("foo")
+
+
+def test_a_long_lines_excerpt_is_cut_around_the_error(tmp_path):
+    text = "const a = " + "1 + " * 100 + "foo;\n"
+    with pytest.raises(SpecError) as error:
+        load(write(tmp_path, "s.hhv", text))
+    (diagnostic,) = error.value.diagnostics
+    assert diagnostic.span.column == 411
+    source, column = _caret_column(hhv.errors.render(diagnostic))
+    assert len(source) <= hhv.errors.EXCERPT_WIDTH + 8 and source.startswith("... ")
+    assert source[column - 1:].startswith("foo")
