@@ -158,6 +158,6 @@ def _excerpt(span: Span, text: str | None) -> list[str]:
 
 def _read_quietly(path: Path) -> str | None:
     try:
-        return Path(path).read_text(encoding="utf-8", errors="replace")
+        return Path(path).read_text(encoding="utf-8", errors="replace").removeprefix("\ufeff")
     except OSError:
         return None

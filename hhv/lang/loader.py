@@ -14,7 +14,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from hhv.errors import Code, Diagnostic, SpecError, UsageError
+from hhv.errors import Code, Diagnostic, SpecError
 from hhv.lang import ast
 from hhv.lang.datafile import DataFile, data_value, read_data_file
 from hhv.lang.elaborate import (
@@ -60,9 +60,8 @@ def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
     Raises
     ------
     SpecError
-        With every diagnostic found, in this file and in the files it imports.
-    UsageError
-        If ``path`` cannot be read.
+        With every diagnostic found, in this file and in the files it imports; HHV005
+        if ``path`` cannot be read or is not UTF-8.
     """
     display = Path(path)
     resolved = display.resolve()
@@ -71,9 +70,14 @@ def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
         try:
             text = _read(resolved)
         except OSError as error:
-            raise UsageError(f"{display}: cannot read: {error.strerror or error}") from None
-        except UnicodeDecodeError:
-            raise UsageError(f"{display}: not UTF-8 text") from None
+            raise SpecError([Diagnostic(Code.FILE_NOT_FOUND, "cannot read: "
+                                        f"{(error.strerror or str(error)).lower()}",
+                                        ast.Span(display, 1, 1, 1, 1))]) from None
+        except UnicodeDecodeError as error:
+            line, column = _where(error)
+            raise SpecError([Diagnostic(Code.FILE_NOT_FOUND, _not_utf8(error, located=True),
+                                        ast.Span(display, line, column, line, column + 1))]
+                            ) from None
     session = _Session(root)
     # Expression trees are as deep as a sum is long; allow long sums, within MAX_FILE_BYTES.
     limit = sys.getrecursionlimit()
@@ -102,11 +106,34 @@ def load(path: str | os.PathLike, import_root: str | os.PathLike | None = None,
 
 
 def _read(path: Path) -> str:
-    if path.stat().st_size > MAX_FILE_BYTES:
+    """The text of a spec file: UTF-8, a leading byte-order mark dropped, and line ends
+    read as newlines (CRLF and CR too). Raises OSError, or UnicodeDecodeError over the
+    whole file (its ``start`` is the first bad byte's offset)."""
+    with path.open("rb") as stream:
+        data = stream.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
         # let the parser report it with a location
-        with path.open("rb") as stream:
-            return stream.read(MAX_FILE_BYTES + 1).decode("utf-8", errors="replace")
-    return path.read_text(encoding="utf-8")
+        text = data.decode("utf-8", errors="replace")
+    else:
+        text = data.decode("utf-8")
+    return text.removeprefix("\ufeff").replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _where(error: UnicodeDecodeError) -> tuple[int, int]:
+    """The line and column (from 1) of the first byte that is not UTF-8."""
+    before = error.object[:error.start].decode("utf-8").removeprefix("\ufeff")
+    before = before.replace("\r\n", "\n").replace("\r", "\n")
+    return before.count("\n") + 1, len(before) - before.rfind("\n")
+
+
+def _not_utf8(error: UnicodeDecodeError, located: bool = False) -> str:
+    """Why a file is not text; where, unless the diagnostic's span says it
+    (``located``)."""
+    byte = f"not UTF-8 text (byte 0x{error.object[error.start]:02x}"
+    if located:
+        return byte + ")"
+    line, column = _where(error)
+    return byte + f" at line {line}, column {column})"
 
 
 class _Session:
@@ -208,7 +235,7 @@ class _Session:
         try:
             text = _read(resolved)
         except (OSError, UnicodeDecodeError) as error:
-            reason = "not UTF-8 text" if isinstance(error, UnicodeDecodeError) else \
+            reason = _not_utf8(error) if isinstance(error, UnicodeDecodeError) else \
                 (error.strerror or str(error)).lower()
             self.diagnostics.append(Diagnostic(Code.FILE_NOT_FOUND, f"cannot import "
                                                f"'{item.path.value}': {reason}", item.path.span))

@@ -798,3 +798,29 @@ def test_a_long_lines_excerpt_is_cut_around_the_error(tmp_path):
     source, column = _caret_column(hhv.errors.render(diagnostic))
     assert len(source) <= hhv.errors.EXCERPT_WIDTH + 8 and source.startswith("... ")
     assert source[column - 1:].startswith("foo")
+
+
+def test_a_file_that_is_not_utf8_is_one_error_result_at_its_first_bad_byte(tmp_path):
+    """It ended `hhv check` with a bare usage error: no location, no code, and no report
+    for the other files."""
+    (tmp_path / "good.hhv").write_text("const a = 1;\n")
+    (tmp_path / "latin1.hhv").write_bytes(b"const a = 1;\r\nconst b = 2; // caf\xe9\n")
+    result = _run("check", "--format", "json", str(tmp_path), cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert f"{tmp_path / 'latin1.hhv'}:2:20: error[HHV005]: not UTF-8 text (byte 0xe9)" \
+        in result.stderr
+    source, column = _caret_column(result.stderr)
+    assert source[column - 1] == "\ufffd"
+    import json
+    files = [r["file"] for r in json.loads(result.stdout)["results"]]
+    assert sorted(Path(f).name for f in files) == ["latin1.hhv"]   # good.hhv: no property
+
+
+def test_a_byte_order_mark_is_read_as_nothing(tmp_path):
+    path = tmp_path / "bom.hhv"
+    path.write_bytes(b"\xef\xbb\xbfconst a = 1;\nconst b = foo;\n")
+    with pytest.raises(SpecError) as error:
+        load(path)
+    (diagnostic,) = error.value.diagnostics
+    assert (diagnostic.code, diagnostic.span.line, diagnostic.span.column) == \
+        (Code.UNKNOWN_NAME, 2, 11)
