@@ -208,6 +208,9 @@ class _Session:
         relative = Path(literal.value)
         display = Path(os.path.normpath(importer.parent / relative))
         resolved = (importer.resolve().parent / relative).resolve()
+        if display.resolve() != resolved:
+            # '..' after a symbolic link: the lexical path names another file
+            display = resolved
         if relative.is_absolute() or not self._inside_root(resolved):
             self.diagnostics.append(Diagnostic(
                 Code.IMPORT_OUTSIDE_ROOT, f"'{literal.value}' is outside the import root "

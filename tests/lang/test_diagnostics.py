@@ -824,3 +824,18 @@ def test_a_byte_order_mark_is_read_as_nothing(tmp_path):
     (diagnostic,) = error.value.diagnostics
     assert (diagnostic.code, diagnostic.span.line, diagnostic.span.column) == \
         (Code.UNKNOWN_NAME, 2, 11)
+
+
+def test_an_import_through_a_symbolic_link_names_the_file_it_read(tmp_path):
+    """link -> real/sub; link/a.hhv imports "../b.hhv", which is real/b.hhv (the
+    importer's folder is real/sub). The diagnostic named b.hhv, another file, and quoted
+    its line."""
+    write(tmp_path, "real/b.hhv", "const ok = 1;\nconst bad = undefined_b;\n")
+    write(tmp_path, "b.hhv", "const decoy = 1;\nconst decoy2 = 2;\n")
+    write(tmp_path, "real/sub/a.hhv", 'import "../b.hhv";\n')
+    (tmp_path / "link").symlink_to(tmp_path / "real" / "sub", target_is_directory=True)
+    with pytest.raises(SpecError) as error:
+        load(tmp_path / "link" / "a.hhv", import_root=tmp_path)
+    (diagnostic,) = error.value.diagnostics
+    assert Path(diagnostic.span.path).resolve() == (tmp_path / "real" / "b.hhv").resolve()
+    assert "const bad = undefined_b;" in hhv.errors.render(diagnostic)
