@@ -692,6 +692,7 @@ class Elaborator:
         self.globals = Scope(dict(imported))
         self.exports: dict[str, Binding] = {}
         self.properties: list[Property] = []
+        self.item: object | None = None    # the declaration being elaborated
         for name, binding in data.items():
             self.globals.names[name] = binding
             self.exports[name] = binding
@@ -706,6 +707,7 @@ class Elaborator:
     def run(self) -> None:
         declared: dict[str, ast.Span] = dict(self.imported_spans)
         for item in self.module.items:
+            self.item = item
             name = getattr(item, "name", None)
             if isinstance(item, (ast.ImportSpec, ast.ImportData)):
                 continue

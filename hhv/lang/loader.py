@@ -192,9 +192,11 @@ class _Session:
         try:
             elaborator.run()
         except RecursionError:
+            where = getattr(elaborator.item, "span", None) or ast.Span(display, 1, 1, 1, 2)
             elaborator.diagnostics.append(Diagnostic(
                 Code.TOO_DEEP, "expression is nested too deeply (split long sums into "
-                "constants)", ast.Span(display, 1, 1, 1, 2)))
+                "constants)", ast.Span(where.path, where.line, where.column, where.line,
+                                       where.column + 1)))
         if incomplete:
             self.diagnostics.extend(d for d in elaborator.diagnostics
                                     if d.code not in (Code.UNKNOWN_NAME, Code.UNKNOWN_COMPONENT))

@@ -96,12 +96,30 @@ def parse(text: str, path: Path) -> ast.Module:
             raise error.orig_exc from None
         if isinstance(error.orig_exc, RecursionError):
             _too_deep("expression is nested too deeply (split long sums into constants)",
-                      path, 1, 1)
+                      path, *_deepest_item(tree))
         raise
     except RecursionError:
         _too_deep("expression is nested too deeply (split long sums into constants)",
-                  path, 1, 1)
+                  path, *_deepest_item(tree))
     return ast.Module(path=path, items=tuple(items), source=text)
+
+
+def _deepest_item(tree: lark.Tree) -> tuple[int, int]:
+    """The line and column of the declaration whose syntax tree is deepest (where a
+    transform ran out of stack), its depth counted without recursion."""
+    deepest, where = -1, (1, 1)
+    for item in tree.children:
+        if not isinstance(item, lark.Tree):
+            continue
+        depth, stack = 0, [(item, 1)]
+        while stack:
+            node, level = stack.pop()
+            depth = max(depth, level)
+            stack.extend((child, level + 1) for child in node.children
+                         if isinstance(child, lark.Tree))
+        if depth > deepest:
+            deepest, where = depth, (item.meta.line, item.meta.column)
+    return where
 
 
 def _check_nesting(text: str, path: Path) -> None:

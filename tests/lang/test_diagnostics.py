@@ -839,3 +839,14 @@ def test_an_import_through_a_symbolic_link_names_the_file_it_read(tmp_path):
     (diagnostic,) = error.value.diagnostics
     assert Path(diagnostic.span.path).resolve() == (tmp_path / "real" / "b.hhv").resolve()
     assert "const bad = undefined_b;" in hhv.errors.render(diagnostic)
+
+
+@pytest.mark.parametrize("terms", [3000, 20000])   # too deep for elaboration; for parsing
+def test_a_sum_too_long_is_HHV004_at_its_declaration(tmp_path, terms):
+    """It was reported at 1:1, on whatever declaration stood there."""
+    text = "const ok = ----1;\n\n\nconst d = " + "1 - " * terms + "1;\n"
+    with pytest.raises(SpecError) as error:
+        load(write(tmp_path, "s.hhv", text))
+    (diagnostic,) = error.value.diagnostics
+    assert (diagnostic.code, diagnostic.span.line, diagnostic.span.column) == \
+        (Code.TOO_DEEP, 4, 1)
