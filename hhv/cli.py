@@ -89,14 +89,30 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _output_target(output: str) -> Path:
+    """The file that ``-o output`` writes (through a symbolic link), checked before any
+    work is done: UsageError, naming ``output``, where it cannot be a file."""
+    if not output:
+        raise UsageError("-o: the output path is empty")
+    target = Path(os.path.realpath(output))
+    if target.is_dir():
+        raise UsageError(f"cannot write {output}: it is a folder")
+    if not target.parent.is_dir():
+        raise UsageError(f"cannot write {output}: no folder {target.parent}")
+    return target
+
+
 def _write(text: str, output: str | None) -> None:
     """Write to standard output, or atomically to ``output`` (never half a file)."""
     if output is None:
         sys.stdout.write(text)
         return
-    target = Path(output)
-    handle, temporary = tempfile.mkstemp(dir=target.parent if str(target.parent) else ".",
-                                         prefix=f".{target.name}.", suffix=".tmp")
+    target = _output_target(output)
+    try:
+        handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
+                                             suffix=".tmp")
+    except OSError as error:
+        raise UsageError(f"cannot write {output}: {error.strerror or error}") from None
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
@@ -104,6 +120,9 @@ def _write(text: str, output: str | None) -> None:
         os.umask(umask)
         os.chmod(temporary, 0o666 & ~umask)     # as open() would make it, not mkstemp's 0600
         os.replace(temporary, target)
+    except OSError as error:
+        Path(temporary).unlink(missing_ok=True)
+        raise UsageError(f"cannot write {output}: {error.strerror or error}") from None
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
@@ -184,6 +203,12 @@ def _check(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if getattr(args, "output", None) is not None:
+        try:
+            _output_target(args.output)     # before the work, which may take minutes
+        except UsageError as error:
+            sys.stderr.write(f"hhv: error: {error}\n")
+            return EXIT_INVALID
     if not args.debug:
         # numpy's and scipy's overflow warnings name library lines; what they mean reaches
         # the verdict (an unknown that says why), so they are shown with --debug only

@@ -74,6 +74,27 @@ def test_an_output_file_gets_the_mode_of_any_new_file(specs_dir, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["model.json"]
 
 
+@pytest.mark.parametrize("output, why", [("", "-o: the output path is empty"),
+                                         (".", "cannot write .: it is a folder"),
+                                         ("no/such/out.txt", "cannot write no/such/out.txt: no folder")])
+def test_an_output_that_cannot_be_a_file_is_refused_before_the_check(specs_dir, tmp_path,
+                                                                      output, why):
+    """The message named a hidden temporary file, or said "Device or resource busy", and
+    came after the whole check had run."""
+    out = run("check", "-o", output, specs_dir / "mission.hhv", cwd=tmp_path)
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.startswith(f"hhv: error: {why}") and ".tmp" not in out.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_output_through_a_symbolic_link_writes_the_file_it_names(specs_dir, tmp_path):
+    (tmp_path / "link.json").symlink_to(tmp_path / "real.json")
+    assert run("show", "--format", "json", "-o", tmp_path / "link.json",
+               specs_dir / "plant.hhv").returncode == 0
+    assert (tmp_path / "link.json").is_symlink()
+    assert json.loads((tmp_path / "real.json").read_text())
+
+
 def test_show_text_lists_the_tuple(specs_dir):
     out = run("show", specs_dir / "regulation.hhv")
     assert out.returncode == 0
