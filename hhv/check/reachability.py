@@ -347,7 +347,7 @@ def _ranges(flowpipe, mode: _Mode) -> dict | None:
     D = np.array([f.a for f in forms])
     both, _ = flowpipe.bounds(np.vstack([D, -D]), modes={mode.name})
     high, low = both[:len(forms)], both[len(forms):]
-    if not np.all(np.isfinite(high)):
+    if not (np.all(np.isfinite(high)) and np.all(np.isfinite(low))):
         return None
     return {f.key: (-lo + f.b, hi + f.b) for f, lo, hi in zip(forms, low, high)}
 

@@ -15,8 +15,10 @@ each l_m in its range,
 
     r(x) in R = sum_m [m(X) - c_m] * [l_m(X)],
 
-evaluated in interval arithmetic with outward rounding (mpmath.iv), so R
-encloses the remainder rigorously. The flow is then the linear flow
+evaluated in interval arithmetic with outward rounding (mpmath.iv; the image of
+each sine, cosine, tangent, exponential and square root widened by two units in the
+last place, as mpmath's are not all rounded outwards: its exp's upper end was measured
+below the true value by half a unit), so R encloses the remainder rigorously. The flow is then the linear flow
 x' = sum_m c_m l_m(x) with the extra bounded input r in R, an interval-matrix
 enclosure in the sense of Althoff's conservative linearisation (HSCC 2008),
 except that the remainder is bounded through the *ranges of the forms l_m*
@@ -37,6 +39,17 @@ from mpmath import iv
 from hhv.model.expr import AffineForm, Atom, AtomPolynomial
 
 _INTERVAL = {"sin": iv.sin, "cos": iv.cos, "tan": iv.tan, "exp": iv.exp, "sqrt": iv.sqrt}
+_WIDEN_ULPS = 2   # units in the last place added on each side of a function's image
+
+
+def image(function: str, low: float, high: float):
+    """An interval (mpmath.iv) that contains function(x) for every x in [low, high]:
+    mpmath's image, widened outwards by _WIDEN_ULPS units in the last place."""
+    found = _INTERVAL[function](iv.mpf([low, high]))
+    a, b = float(found.a), float(found.b)
+    for _ in range(_WIDEN_ULPS):
+        a, b = np.nextafter(a, -np.inf), np.nextafter(b, np.inf)
+    return iv.mpf([a, b])
 _POINT = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "sqrt": np.sqrt}
 _DERIVATIVE = {"sin": np.cos, "cos": lambda t: -np.sin(t), "tan": lambda t: 1 + np.tan(t) ** 2,
                "exp": np.exp, "sqrt": lambda t: 0.5 / np.sqrt(t)}
@@ -272,7 +285,7 @@ class FlowEnclosure:
         for a in self.arguments:
             low, high = self._argument_range(a, ranges)
             try:
-                atoms[a] = _INTERVAL[a.function](iv.mpf([low, high]))
+                atoms[a] = image(a.function, low, high)
             except (ValueError, ZeroDivisionError):     # mpmath's ComplexResult included
                 raise Unbounded(f"{a.function} over [{low:.4g}, {high:.4g}] leaves its "
                                 "domain") from None

@@ -135,3 +135,27 @@ def test_the_flows_do_not_depend_on_the_hash_seed(specs_dir):
                               env={**os.environ, "PYTHONHASHSEED": seed}).stdout
                for seed in ("1", "2", "3")}
     assert len(digests) == 1
+
+
+def test_a_functions_image_holds_its_true_values_at_300_bits():
+    """mpmath's interval exp put the upper end of exp([-0.48750339565512, -0.48750339565500])
+    4.8e-22 below the true exp(-0.48750339565500084) (not rounded outwards); the image is
+    now widened by two units in the last place. Checked at both ends of random intervals
+    of every function, against mpmath at 300 bits."""
+    import mpmath
+
+    from hhv.reach.enclosure import image
+
+    cases = [("exp", -0.4875033956551249, -0.48750339565500084)]
+    rng = np.random.default_rng(11)
+    for function in ("sin", "cos", "tan", "exp", "sqrt"):
+        for _ in range(300):
+            low = float(rng.uniform(0.0, 1.4)) if function in ("tan", "sqrt") else \
+                float(rng.uniform(-20, 20))
+            cases.append((function, low, low + float(rng.choice([1e-13, 1e-6, 0.1]))))
+    with mpmath.workprec(300):
+        for function, low, high in cases:
+            found = image(function, low, high)
+            for x in (low, high):
+                true = getattr(mpmath, function)(mpmath.mpf(x))
+                assert mpmath.mpf(found.a) <= true <= mpmath.mpf(found.b), (function, x)
