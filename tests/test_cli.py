@@ -387,3 +387,21 @@ def test_ctrl_c_ends_with_130_and_no_traceback(monkeypatch, capsys):
     monkeypatch.setattr(runner, "check_paths", interrupted)
     assert cli.main(["check", "specs"]) == 130
     assert capsys.readouterr().err == "hhv: interrupted\n"
+
+
+def test_a_division_by_zero_in_hhvs_own_code_still_exits_4(tmp_path, monkeypatch):
+    """Only numpy, scipy and cvxpy's ZeroDivisionError and ValueError count as arithmetic
+    that failed; raised by hhv itself, they are bugs, and `--allow-unknown` must not let a
+    CI job pass over them as unknowns."""
+    from hhv.check import runner
+    from hhv.model.property import PropertyKind
+
+    spec = tmp_path / "room.hhv"
+    spec.write_text(JOBS_SPEC)
+
+    def broken(_model, _prop):
+        return 1 / 0
+
+    monkeypatch.setitem(runner.ANALYSES, PropertyKind.CTL, broken)
+    with pytest.raises(ZeroDivisionError):
+        runner.check_paths([str(spec)], jobs=1)

@@ -106,13 +106,14 @@ def _analysed(model: Model, prop: Property) -> Result:
 
 
 def _numerical(error: Exception) -> bool:
-    """Whether ``error`` is a failure of floating-point arithmetic: an ArithmeticError
-    (overflow, division by zero), numpy's LinAlgError, or a ValueError that numpy,
-    scipy or cvxpy raise on infinite or NaN data."""
-    if isinstance(error, (ArithmeticError, np.linalg.LinAlgError)):
+    """Whether ``error`` is a failure of floating-point arithmetic: a result out of the
+    range of doubles (OverflowError, FloatingPointError) or numpy's LinAlgError, anywhere;
+    a ZeroDivisionError or ValueError only where numpy, scipy or cvxpy raise it (on
+    infinite or NaN data). Raised by hhv's own code, those two are bugs and stay exit 4."""
+    if isinstance(error, (OverflowError, FloatingPointError, np.linalg.LinAlgError)):
         return True
-    if not isinstance(error, ValueError) or isinstance(error, HHVError) or \
-            error.__traceback__ is None:
+    if not isinstance(error, (ZeroDivisionError, ValueError)) or \
+            isinstance(error, HHVError) or error.__traceback__ is None:
         return False
     frame = error.__traceback__
     while frame.tb_next is not None:

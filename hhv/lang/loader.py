@@ -116,13 +116,17 @@ def _read(path: Path) -> str:
         text = data.decode("utf-8", errors="replace")
     else:
         text = data.decode("utf-8")
+    return _normalised(text)
+
+
+def _normalised(text: str) -> str:
+    """``text`` without a leading byte-order mark, its CRLF and CR line ends newlines."""
     return text.removeprefix("\ufeff").replace("\r\n", "\n").replace("\r", "\n")
 
 
 def _where(error: UnicodeDecodeError) -> tuple[int, int]:
     """The line and column (from 1) of the first byte that is not UTF-8."""
-    before = error.object[:error.start].decode("utf-8").removeprefix("\ufeff")
-    before = before.replace("\r\n", "\n").replace("\r", "\n")
+    before = _normalised(error.object[:error.start].decode("utf-8"))
     return before.count("\n") + 1, len(before) - before.rfind("\n")
 
 

@@ -18,9 +18,9 @@ each l_m in its range,
 evaluated in interval arithmetic with outward rounding (mpmath.iv; the image of
 each sine, cosine, tangent, exponential and square root widened by two units in the
 last place, as mpmath's are not all rounded outwards: its exp's upper end was measured
-below the true value by half a unit), so R encloses the remainder rigorously. The flow is then the linear flow
-x' = sum_m c_m l_m(x) with the extra bounded input r in R, an interval-matrix
-enclosure in the sense of Althoff's conservative linearisation (HSCC 2008),
+below the true value by half a unit), so R encloses the remainder rigorously. The flow
+is then the linear flow x' = sum_m c_m l_m(x) with the extra bounded input r in R, an
+interval-matrix enclosure in the sense of Althoff's conservative linearisation (HSCC 2008),
 except that the remainder is bounded through the *ranges of the forms l_m*
 rather than the box of the states: the pc law's l_m is the tracking error
 r - x_out, small even when r and x_out each range over metres.
@@ -40,6 +40,9 @@ from hhv.model.expr import AffineForm, Atom, AtomPolynomial
 
 _INTERVAL = {"sin": iv.sin, "cos": iv.cos, "tan": iv.tan, "exp": iv.exp, "sqrt": iv.sqrt}
 _WIDEN_ULPS = 2   # units in the last place added on each side of a function's image
+_POINT = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "sqrt": np.sqrt}
+_DERIVATIVE = {"sin": np.cos, "cos": lambda t: -np.sin(t), "tan": lambda t: 1 + np.tan(t) ** 2,
+               "exp": np.exp, "sqrt": lambda t: 0.5 / np.sqrt(t)}
 
 
 def image(function: str, low: float, high: float):
@@ -50,9 +53,6 @@ def image(function: str, low: float, high: float):
     for _ in range(_WIDEN_ULPS):
         a, b = np.nextafter(a, -np.inf), np.nextafter(b, np.inf)
     return iv.mpf([a, b])
-_POINT = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "sqrt": np.sqrt}
-_DERIVATIVE = {"sin": np.cos, "cos": lambda t: -np.sin(t), "tan": lambda t: 1 + np.tan(t) ** 2,
-               "exp": np.exp, "sqrt": lambda t: 0.5 / np.sqrt(t)}
 
 
 class NotEnclosable(Exception):
